@@ -1,0 +1,226 @@
+"""Bezier curves of any degree: basis, derivatives, curvature and arc length (paper Eqs. 1-5).
+
+All functions are batched: control points have shape ``(..., n + 1, 2)`` and every result
+keeps the leading axes, so one call serves a whole swarm. The Bernstein basis is built by the
+de Casteljau recurrence ``B[i, m] = (1 - t) B[i, m-1] + t B[i-1, m-1]``, which never forms a
+binomial coefficient and stays accurate at high degree (n = 24 and beyond).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+FloatArray = NDArray[np.float64]
+
+__all__ = [
+    "BezierBasis",
+    "CurveSamples",
+    "arc_length",
+    "bernstein",
+    "curvature",
+    "curvature_derivative",
+    "de_casteljau",
+    "derivative",
+    "derivative_control_points",
+    "evaluate",
+    "sample_curve",
+]
+
+
+def bernstein(degree: int, t: ArrayLike) -> FloatArray:
+    """Bernstein basis ``B[i, n](t)`` (Eq. 2) as an array of shape ``(len(t), n + 1)``."""
+    if degree < 0:
+        raise ValueError(f"degree must be >= 0, got {degree}")
+    t = np.asarray(t, dtype=np.float64).reshape(-1)
+    basis = np.zeros((t.size, degree + 1))
+    basis[:, 0] = 1.0
+    one_minus_t = 1.0 - t
+    for m in range(1, degree + 1):
+        previous = basis[:, :m].copy()
+        basis[:, m] = t * previous[:, m - 1]
+        basis[:, 1:m] = one_minus_t[:, None] * previous[:, 1:m] + t[:, None] * previous[:, : m - 1]
+        basis[:, 0] = one_minus_t * previous[:, 0]
+    return basis
+
+
+def derivative_control_points(control_points: ArrayLike, order: int = 1) -> FloatArray:
+    """Control points of the ``order``-th derivative curve (Eqs. 3-4 generalised).
+
+    ``P^(k)(t) = n! / (n - k)! * sum_i B[i, n-k](t) * Delta^k p_i``.
+    """
+    points = np.asarray(control_points, dtype=np.float64)
+    degree = points.shape[-2] - 1
+    if order < 0:
+        raise ValueError(f"derivative order must be >= 0, got {order}")
+    if order > degree:
+        return np.zeros(points.shape[:-2] + (1, points.shape[-1]))
+    scale = math.perm(degree, order)
+    return scale * np.diff(points, n=order, axis=-2)
+
+
+def evaluate(control_points: ArrayLike, t: ArrayLike) -> FloatArray:
+    """Points ``P(t)`` (Eq. 1): shape ``(..., len(t), 2)``."""
+    points = np.asarray(control_points, dtype=np.float64)
+    return bernstein(points.shape[-2] - 1, t) @ points
+
+
+def derivative(control_points: ArrayLike, t: ArrayLike, order: int = 1) -> FloatArray:
+    """The ``order``-th derivative ``d^k P / dt^k`` at ``t``: shape ``(..., len(t), 2)``."""
+    hodograph = derivative_control_points(control_points, order)
+    return evaluate(hodograph, t)
+
+
+def de_casteljau(control_points: ArrayLike, t: float) -> FloatArray:
+    """Reference evaluation of one point by repeated linear interpolation (for tests)."""
+    points = np.array(control_points, dtype=np.float64)
+    while points.shape[-2] > 1:
+        points = (1.0 - t) * points[..., :-1, :] + t * points[..., 1:, :]
+    return points[..., 0, :]
+
+
+def curvature(first: FloatArray, second: FloatArray) -> FloatArray:
+    """Signed curvature (Eq. 5) from ``P'`` and ``P''`` arrays of shape ``(..., 2)``."""
+    cross = first[..., 0] * second[..., 1] - first[..., 1] * second[..., 0]
+    speed_sq = first[..., 0] ** 2 + first[..., 1] ** 2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return cross / speed_sq**1.5
+
+
+def curvature_derivative(first: FloatArray, second: FloatArray, third: FloatArray) -> FloatArray:
+    """Analytic ``d(kappa)/dt`` from ``P'``, ``P''`` and ``P'''``.
+
+    ``dk/dt = [(x'y''' - y'x''') |P'|^2 - 3 (x'y'' - y'x'') (x'x'' + y'y'')] / |P'|^5``.
+    Divide by ``|P'|`` for ``d(kappa)/ds``.
+    """
+    x1, y1 = first[..., 0], first[..., 1]
+    x2, y2 = second[..., 0], second[..., 1]
+    x3, y3 = third[..., 0], third[..., 1]
+    speed_sq = x1**2 + y1**2
+    cross12 = x1 * y2 - y1 * x2
+    cross13 = x1 * y3 - y1 * x3
+    dot12 = x1 * x2 + y1 * y2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return (cross13 * speed_sq - 3.0 * cross12 * dot12) / speed_sq**2.5
+
+
+_GAUSS_NODES, _GAUSS_WEIGHTS = np.polynomial.legendre.leggauss(8)
+
+
+def arc_length(control_points: ArrayLike, t: ArrayLike | None = None) -> FloatArray:
+    """Arc length ``s(t) = int_0^t |P'(u)| du`` at the given (sorted) ``t``; total length if None.
+
+    Composite 8-point Gauss-Legendre on every interval between consecutive ``t`` values, so the
+    error is at round-off level for curves sampled at a few hundred points.
+    """
+    points = np.asarray(control_points, dtype=np.float64)
+    requested = None if t is None else np.asarray(t, dtype=np.float64).reshape(-1)
+    grid = np.linspace(0.0, 1.0, 33) if requested is None else requested
+    prepend = bool(grid[0] != 0.0)
+    if prepend:
+        grid = np.concatenate([[0.0], grid])
+    left, right = grid[:-1], grid[1:]
+    half = 0.5 * (right - left)
+    nodes = (0.5 * (left + right))[:, None] + half[:, None] * _GAUSS_NODES[None, :]
+    speed = np.linalg.norm(derivative(points, nodes.reshape(-1)), axis=-1)
+    speed = speed.reshape(points.shape[:-2] + nodes.shape)
+    pieces = (speed * _GAUSS_WEIGHTS).sum(axis=-1) * half
+    start = np.zeros(points.shape[:-2] + (1,))
+    cumulative = np.concatenate([start, np.cumsum(pieces, axis=-1)], axis=-1)
+    if requested is None:
+        return cumulative[..., -1]
+    return cumulative[..., 1:] if prepend else cumulative
+
+
+@dataclass(frozen=True)
+class BezierBasis:
+    """Cached stacked basis for degree ``degree`` on ``samples`` uniform t values in [0, 1].
+
+    ``matrix`` has shape ``(4 * samples, degree + 1)``: rows ``k*M:(k+1)*M`` map control points
+    directly to ``d^k P / dt^k`` for k = 0..3, so one matrix product gives position and the
+    three derivatives for a whole swarm.
+    """
+
+    degree: int
+    samples: int
+    t: FloatArray
+    matrix: FloatArray
+
+    @staticmethod
+    @lru_cache(maxsize=128)
+    def get(degree: int, samples: int) -> BezierBasis:
+        """The basis for this degree and sample count (built once, then cached)."""
+        if degree < 1:
+            raise ValueError(f"a curve needs degree >= 1, got {degree}")
+        if samples < 2:
+            raise ValueError(f"at least 2 samples are needed, got {samples}")
+        t = np.linspace(0.0, 1.0, samples)
+        blocks = []
+        for order in range(4):
+            if order > degree:
+                blocks.append(np.zeros((samples, degree + 1)))
+                continue
+            reduced = bernstein(degree - order, t)
+            difference = np.eye(degree + 1)
+            for _ in range(order):
+                difference = np.diff(difference, axis=0)
+            blocks.append(math.perm(degree, order) * reduced @ difference)
+        matrix = np.ascontiguousarray(np.vstack(blocks))
+        t.setflags(write=False)
+        matrix.setflags(write=False)
+        return BezierBasis(degree, samples, t, matrix)
+
+    def derivatives(self, control_points: ArrayLike) -> FloatArray:
+        """Stacked ``(4, ..., M, 2)``: position, first, second and third derivative."""
+        points = np.asarray(control_points, dtype=np.float64)
+        stacked = self.matrix @ points
+        shape = points.shape[:-2] + (4, self.samples, 2)
+        return np.moveaxis(stacked.reshape(shape), -3, 0)
+
+
+@dataclass(frozen=True)
+class CurveSamples:
+    """A curve sampled at ``t``: positions, derivatives, heading, curvature and arc length.
+
+    Shapes are ``(..., M)`` for scalars and ``(..., M, 2)`` for vectors.
+    """
+
+    t: FloatArray
+    points: FloatArray
+    first: FloatArray
+    second: FloatArray
+    third: FloatArray
+    speed: FloatArray
+    heading: FloatArray
+    curvature: FloatArray
+    curvature_derivative: FloatArray
+    curvature_derivative_ds: FloatArray
+    arc_length: FloatArray
+
+
+def sample_curve(control_points: ArrayLike, samples: int = 1001) -> CurveSamples:
+    """Sample a curve (or a batch) at ``samples`` uniform t values with all derived profiles."""
+    points = np.asarray(control_points, dtype=np.float64)
+    basis = BezierBasis.get(points.shape[-2] - 1, samples)
+    position, first, second, third = basis.derivatives(points)
+    speed = np.hypot(first[..., 0], first[..., 1])
+    kappa_dt = curvature_derivative(first, second, third)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        kappa_ds = kappa_dt / speed
+    return CurveSamples(
+        t=basis.t,
+        points=position,
+        first=first,
+        second=second,
+        third=third,
+        speed=speed,
+        heading=np.arctan2(first[..., 1], first[..., 0]),
+        curvature=curvature(first, second),
+        curvature_derivative=kappa_dt,
+        curvature_derivative_ds=kappa_ds,
+        arc_length=arc_length(points, basis.t),
+    )

@@ -1,0 +1,174 @@
+"""The path cost J of Eq. 10, with the obstacle penalty, for a whole swarm in one call.
+
+``J = w1 * L + w2 * max|kappa| + w3 * max|dkappa| + penalty``, where ``L`` is the arc length,
+``kappa`` the curvature (Eq. 5) and ``dkappa`` the curvature derivative, ``d(kappa)/dt`` by
+default (``shared/spec/pso-variants.md`` Q5; ``"ds"`` selects ``d(kappa)/ds``). All three are
+taken on ``samples`` uniform values of t.
+
+Penalty (the paper gives only "ratio of penalty 30"; this is the spec's length-weighted form,
+Q6): the arc length that lies in bad places counts ``penalty_ratio`` times in the length term,
+
+    ``penalty = (penalty_ratio - 1) * w1 * L_bad``,
+
+where ``L_bad`` is the arc length carried by the samples that :class:`ObstacleField` marks
+bad (inside a blocked cell, outside the map, or closer than ``clearance`` to either), each
+sample carrying its trapezoid share ``|P'(t_i)| * w_i``. It does not depend on the sample count.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from planner_core.bezier import BezierBasis
+from planner_core.feasibility import ObstacleField
+from planner_core.grid_map import GridMap
+
+__all__ = ["CostBreakdown", "CostWeights", "PathCost"]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class CostWeights:
+    """Weights of Eq. 10 and the penalty ratio (paper section IV: 1, 10000, 1000 and 30)."""
+
+    length: float = 1.0
+    curvature: float = 10000.0
+    curvature_derivative: float = 1000.0
+    penalty_ratio: float = 30.0
+
+
+@dataclass(frozen=True)
+class CostBreakdown:
+    """Every term of J for a batch of curves (arrays of the batch shape).
+
+    ``total = weighted_length + weighted_curvature + weighted_curvature_derivative + penalty``.
+    """
+
+    total: FloatArray
+    length: FloatArray
+    max_curvature: FloatArray
+    max_curvature_derivative: FloatArray
+    weighted_length: FloatArray
+    weighted_curvature: FloatArray
+    weighted_curvature_derivative: FloatArray
+    penalty: FloatArray
+    infeasible_samples: NDArray[np.int64]
+    infeasible_length: FloatArray
+
+
+class PathCost:
+    """Scores batches of Bezier curves of one degree on one map (Eq. 10 plus the penalty).
+
+    Args:
+        grid: the map.
+        degree: curve degree n (n + 1 control points).
+        samples: uniform t samples per curve.
+        weights: Eq. 10 weights and the penalty ratio.
+        clearance: distance from obstacles and the map edge below which a sample counts as
+            infeasible (0 is Definition 1 exactly).
+        curvature_derivative: ``"dt"`` for ``d(kappa)/dt`` or ``"ds"`` for ``d(kappa)/ds``.
+    """
+
+    def __init__(
+        self,
+        grid: GridMap,
+        degree: int,
+        samples: int = 1001,
+        weights: CostWeights | None = None,
+        clearance: float = 0.0,
+        curvature_derivative: Literal["dt", "ds"] = "dt",
+    ) -> None:
+        if curvature_derivative not in ("dt", "ds"):
+            raise ValueError(
+                f"curvature_derivative must be 'dt' or 'ds', got {curvature_derivative!r}"
+            )
+        self.grid = grid
+        self.degree = int(degree)
+        self.samples = int(samples)
+        self.weights = weights or CostWeights()
+        self.curvature_derivative = curvature_derivative
+        self.field = ObstacleField(grid, clearance)
+        basis = BezierBasis.get(self.degree, self.samples)
+        self._matrix = basis.matrix
+        step = 1.0 / (self.samples - 1)
+        trapezoid = np.full(self.samples, step)
+        trapezoid[[0, -1]] = 0.5 * step
+        self._trapezoid = trapezoid
+
+    def __call__(self, control_points: ArrayLike) -> FloatArray:
+        """Total cost J for control points of shape ``(..., n + 1, 2)``."""
+        return self.breakdown(control_points).total
+
+    def breakdown(self, control_points: ArrayLike) -> CostBreakdown:
+        """All terms of J for control points of shape ``(..., n + 1, 2)``."""
+        points = np.asarray(control_points, dtype=np.float64)
+        if points.shape[-2:] != (self.degree + 1, 2):
+            raise ValueError(
+                f"expected control points of shape (..., {self.degree + 1}, 2), got {points.shape}"
+            )
+        batch = points.shape[:-2]
+        flat = points.reshape(-1, self.degree + 1, 2)
+        count = flat.shape[0]
+        # (n+1, 2*S) so that one matrix product gives every sample of every particle.
+        columns = np.ascontiguousarray(flat.transpose(1, 2, 0)).reshape(self.degree + 1, -1)
+        stacked = (self._matrix @ columns).reshape(4, self.samples, 2, count)
+        x0, y0 = stacked[0, :, 0], stacked[0, :, 1]
+        x1, y1 = stacked[1, :, 0], stacked[1, :, 1]
+        x2, y2 = stacked[2, :, 0], stacked[2, :, 1]
+        x3, y3 = stacked[3, :, 0], stacked[3, :, 1]
+
+        speed_sq = x1 * x1
+        speed_sq += y1 * y1
+        speed = np.sqrt(speed_sq)
+        cross = x1 * y2
+        cross -= y1 * x2
+        speed_cubed = speed_sq * speed
+        with np.errstate(divide="ignore", invalid="ignore"):
+            kappa = np.abs(cross) / speed_cubed
+            dot = x1 * x2
+            dot += y1 * y2
+            dot *= cross
+            dot *= 3.0
+            numerator = x1 * y3
+            numerator -= y1 * x3
+            numerator *= speed_sq
+            numerator -= dot
+            speed_cubed *= speed_sq
+            if self.curvature_derivative == "ds":
+                speed_cubed *= speed
+            numerator /= speed_cubed
+        np.abs(numerator, out=numerator)
+        max_kappa = kappa.max(axis=0)
+        max_dkappa = numerator.max(axis=0)
+        length = self._trapezoid @ speed
+        bad = self.field.bad_xy(x0, y0)
+        bad_length = self._trapezoid @ (bad * speed)
+
+        w = self.weights
+        weighted_length = w.length * length
+        weighted_curvature = w.curvature * max_kappa
+        weighted_dkappa = w.curvature_derivative * max_dkappa
+        penalty = (w.penalty_ratio - 1.0) * w.length * bad_length
+        total = weighted_length + weighted_curvature + weighted_dkappa + penalty
+        total = np.where(np.isnan(total), np.inf, total)
+
+        def shaped(values: NDArray[Any]) -> NDArray[Any]:
+            return values.reshape(batch)
+
+        return CostBreakdown(
+            total=shaped(total),
+            length=shaped(length),
+            max_curvature=shaped(max_kappa),
+            max_curvature_derivative=shaped(max_dkappa),
+            weighted_length=shaped(weighted_length),
+            weighted_curvature=shaped(weighted_curvature),
+            weighted_curvature_derivative=shaped(weighted_dkappa),
+            penalty=shaped(penalty),
+            infeasible_samples=shaped(bad.sum(axis=0)),
+            infeasible_length=shaped(bad_length),
+        )

@@ -1,0 +1,289 @@
+"""Feasibility of points, polylines and whole Bezier curves on a grid map (Definition 1).
+
+Three levels, from fast to exact:
+
+* :class:`ObstacleField` answers, for many points at once, "is this point closer than
+  ``margin`` to a blocked cell or to the map edge?"; with ``margin = 0`` it is exactly
+  Definition 1. The path cost uses it on every sample of every particle.
+* :func:`segment_violations` tests every segment of a polyline against the blocked squares
+  (the cells each segment crosses), so a segment that cuts a cell's corner between two
+  feasible samples is caught.
+* :func:`check_curve` gives the verdict on a continuous curve: it samples densely enough that
+  the curve stays within ``tolerance / 2`` of its polyline (a bound from the second
+  derivative's control polygon) and tests that polyline against squares shrunk accordingly,
+  so "feasible" means the curve never reaches more than ``tolerance`` into a blocked cell or
+  outside the map (``shared/spec/feasibility.md``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from planner_core.bezier import derivative_control_points, evaluate
+from planner_core.grid_map import GridMap
+
+__all__ = [
+    "CurveCheck",
+    "ObstacleField",
+    "check_curve",
+    "clearance",
+    "dense_sample_count",
+    "segment_violations",
+]
+
+FloatArray = NDArray[np.float64]
+
+_GOOD, _CORNER, _BAD = 0, 1, 3
+
+
+def _padded_blocked(grid: GridMap) -> NDArray[np.bool_]:
+    """The blocked array with a ring of blocked cells around it (outside the map)."""
+    return np.pad(grid.blocked, 1, constant_values=True)
+
+
+class ObstacleField:
+    """Vectorised test "closer than ``margin`` to an obstacle or the map edge".
+
+    Each cell is split into 3 x 3 regions by lines ``margin`` from its sides. A point in a free
+    cell is bad when it lies in a side region next to a blocked neighbour, or in a corner
+    region within ``margin`` of a blocked diagonal neighbour's corner. Outside the map counts
+    as blocked. The answer is exact for ``0 <= margin < cell_size / 2``.
+    """
+
+    def __init__(self, grid: GridMap, margin: float = 0.0) -> None:
+        margin = float(margin)
+        if not 0.0 <= margin < grid.cell_size / 2:
+            raise ValueError(
+                f"clearance margin must be in [0, cell_size/2) = [0, {grid.cell_size / 2}), "
+                f"got {margin}"
+            )
+        self.grid = grid
+        self.margin = margin
+        padded = _padded_blocked(grid)
+        height, width = padded.shape
+        self._shape = (height, width)
+        table = np.full((height, width, 3, 3), _BAD, dtype=np.int8)
+        core = np.zeros((height - 2, width - 2, 3, 3), dtype=np.int8)
+
+        def neighbour(dy: int, dx: int) -> NDArray[np.bool_]:
+            return padded[1 + dy : height - 1 + dy, 1 + dx : width - 1 + dx]
+
+        if margin > 0:
+            for ry, dy in ((0, -1), (1, 0), (2, 1)):
+                for rx, dx in ((0, -1), (1, 0), (2, 1)):
+                    if dy == 0 and dx == 0:
+                        continue
+                    if dy == 0 or dx == 0:
+                        core[..., ry, rx] = np.where(neighbour(dy, dx), _BAD, _GOOD)
+                        continue
+                    sides = neighbour(dy, 0) | neighbour(0, dx)
+                    corner = np.where(neighbour(dy, dx), _CORNER, _GOOD)
+                    core[..., ry, rx] = np.where(sides, _BAD, corner)
+        table[1:-1, 1:-1] = np.where(grid.blocked[..., None, None], _BAD, core)
+        self._table = table.reshape(-1)
+
+    def bad(self, points: ArrayLike) -> NDArray[np.bool_]:
+        """True where a point ``(..., 2)`` is within ``margin`` of an obstacle or the map edge."""
+        xy = np.asarray(points, dtype=np.float64)
+        return self.bad_xy(xy[..., 0], xy[..., 1])
+
+    def bad_xy(self, x: FloatArray, y: FloatArray) -> NDArray[np.bool_]:
+        """:meth:`bad` for coordinates given as two arrays of the same shape."""
+        size = self.grid.cell_size
+        height, width = self._shape
+        with np.errstate(invalid="ignore"):
+            u = (x - self.grid.origin[0]) / size + 1.0
+            v = (y - self.grid.origin[1]) / size + 1.0
+            col = np.clip(np.floor(u), 0, width - 1)
+            row = np.clip(np.floor(v), 0, height - 1)
+        fx = (u - col) * size
+        fy = (v - row) * size
+        m = self.margin
+        rx = (fx >= m).astype(np.int64) + (fx >= size - m)
+        ry = (fy >= m).astype(np.int64) + (fy >= size - m)
+        index = ((row.astype(np.int64) * width + col.astype(np.int64)) * 3 + ry) * 3 + rx
+        code = self._table[index]
+        if m == 0.0:
+            return code >= 2
+        cx = fx - (rx == 2) * size
+        cy = fy - (ry == 2) * size
+        near_corner = cx * cx + cy * cy < m * m
+        return (code + near_corner) >= 2
+
+
+def _split_long_segments(
+    points: FloatArray, max_step: float
+) -> tuple[FloatArray, FloatArray, NDArray[np.int64]]:
+    """Pieces ``(a, b)`` of a polyline's segments, none longer than ``max_step`` per axis.
+
+    Also returns, for every piece, the index of the segment it belongs to.
+    """
+    a, b = points[:-1], points[1:]
+    length = np.max(np.abs(b - a), axis=-1)
+    pieces = np.maximum(1, np.ceil(length / max_step)).astype(np.int64)
+    owner = np.repeat(np.arange(a.shape[0]), pieces)
+    if owner.size == a.shape[0]:
+        return a, b, owner
+    offsets = np.arange(owner.size) - np.repeat(np.cumsum(pieces) - pieces, pieces)
+    frac0 = (offsets / pieces[owner])[:, None]
+    frac1 = ((offsets + 1) / pieces[owner])[:, None]
+    delta = b[owner] - a[owner]
+    return a[owner] + frac0 * delta, a[owner] + frac1 * delta, owner
+
+
+def segment_violations(
+    grid: GridMap, points: ArrayLike, shrink: float = 0.0
+) -> tuple[NDArray[np.bool_], NDArray[np.int64]]:
+    """Which segments of a polyline enter a blocked cell or leave the map.
+
+    A segment violates when it meets the open square of a blocked cell shrunk by ``shrink`` on
+    every side, or when one of its points lies more than ``shrink`` outside the map. Returns the
+    per-segment flag ``(M - 1,)`` and the first offending cell number per segment (-1 for
+    outside the map or no violation). Segments longer than half a cell are split internally,
+    so every piece meets at most the 2 x 2 cells of its bounding box.
+    """
+    xy = np.asarray(points, dtype=np.float64)
+    size = grid.cell_size
+    x_min, x_max, y_min, y_max = grid.extent
+    outside = (
+        (xy[:, 0] < x_min - shrink)
+        | (xy[:, 0] > x_max + shrink)
+        | (xy[:, 1] < y_min - shrink)
+        | (xy[:, 1] > y_max + shrink)
+    )
+    n_segments = xy.shape[0] - 1
+    violated = outside[:-1] | outside[1:]
+    cells = np.full(n_segments, -1, dtype=np.int64)
+
+    a, b, owner = _split_long_segments(xy, 0.5 * size)
+    padded = _padded_blocked(grid)
+    height, width = padded.shape
+    local_a = (a - np.array(grid.origin)) / size + 1.0
+    local_b = (b - np.array(grid.origin)) / size + 1.0
+    base = np.floor(np.minimum(local_a, local_b))
+    top = np.floor(np.maximum(local_a, local_b))
+    direction = b - a
+    hit_any = np.zeros(a.shape[0], dtype=bool)
+    hit_cell = np.full(a.shape[0], -1, dtype=np.int64)
+    for ox in (0, 1):
+        for oy in (0, 1):
+            col = base[:, 0] + ox
+            row = base[:, 1] + oy
+            candidate = (col <= top[:, 0]) & (row <= top[:, 1])
+            ci = np.clip(col, 0, width - 1).astype(np.int64)
+            ri = np.clip(row, 0, height - 1).astype(np.int64)
+            candidate &= padded[ri, ci]
+            low = np.stack([col - 1.0, row - 1.0], axis=-1) * size + np.array(grid.origin)
+            hit = candidate & _segment_meets_box(a, direction, low + shrink, low + size - shrink)
+            inside_map = (ci >= 1) & (ci <= width - 2) & (ri >= 1) & (ri <= height - 2)
+            number = np.where(inside_map, (ri - 1) * grid.width + (ci - 1), -1)
+            hit_cell = np.where(hit & ~hit_any, number, hit_cell)
+            hit_any |= hit
+    piece_violated = np.zeros(n_segments, dtype=bool)
+    np.logical_or.at(piece_violated, owner, hit_any)
+    first_cell = np.full(n_segments, -1, dtype=np.int64)
+    order = np.flatnonzero(hit_any)[::-1]
+    first_cell[owner[order]] = hit_cell[order]
+    cells = np.where(piece_violated, first_cell, cells)
+    return violated | piece_violated, cells
+
+
+def _segment_meets_box(
+    start: FloatArray, direction: FloatArray, low: FloatArray, high: FloatArray
+) -> NDArray[np.bool_]:
+    """Slab test: does segment ``start + u * direction``, u in [0, 1], meet the open box?"""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t1 = (low - start) / direction
+        t2 = (high - start) / direction
+    flat = direction == 0
+    inside_slab = (start > low) & (start < high)
+    t_near = np.where(flat, np.where(inside_slab, -np.inf, np.inf), np.minimum(t1, t2))
+    t_far = np.where(flat, np.where(inside_slab, np.inf, -np.inf), np.maximum(t1, t2))
+    enter = np.max(t_near, axis=-1)
+    leave = np.min(t_far, axis=-1)
+    return (enter < leave) & (leave > 0.0) & (enter < 1.0) & (high > low).all(axis=-1)
+
+
+def clearance(grid: GridMap, points: ArrayLike, chunk: int = 2048) -> float:
+    """Smallest distance from the points to a blocked cell (0 when a point is inside one)."""
+    xy = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    padded = _padded_blocked(grid)[1:-1, 1:-1]
+    if not padded.any():
+        return math.inf
+    free_next = np.zeros_like(padded)
+    ring = np.pad(~grid.blocked, 1, constant_values=False)
+    free_next |= ring[:-2, 1:-1] | ring[2:, 1:-1] | ring[1:-1, :-2] | ring[1:-1, 2:]
+    rows, cols = np.nonzero(grid.blocked & free_next)
+    if rows.size == 0:
+        rows, cols = np.nonzero(grid.blocked)
+    x0, y0 = grid.origin
+    lo = np.stack([x0 + cols * grid.cell_size, y0 + rows * grid.cell_size], axis=-1)
+    hi = lo + grid.cell_size
+    best = math.inf
+    for start in range(0, xy.shape[0], chunk):
+        p = xy[start : start + chunk, None, :]
+        gap = np.maximum(np.maximum(lo - p, p - hi), 0.0)
+        best = min(best, float(np.hypot(gap[..., 0], gap[..., 1]).min()))
+    return best
+
+
+@dataclass(frozen=True)
+class CurveCheck:
+    """The exact verdict on one curve.
+
+    Attributes:
+        feasible: the curve never enters a blocked cell (deeper than the tolerance) nor leaves
+            the map.
+        samples: how many samples the dense check used.
+        violations: ``(t_start, t_end, cell)`` for each run of offending segments; ``cell``
+            is -1 for the map edge.
+        min_clearance: smallest distance from the curve to a blocked cell (0 when it enters).
+    """
+
+    feasible: bool
+    samples: int
+    violations: list[tuple[float, float, int]]
+    min_clearance: float
+
+
+def dense_sample_count(control_points: ArrayLike, chord_tolerance: float) -> int:
+    """Samples needed so that the curve stays within ``chord_tolerance`` of its polyline.
+
+    Between samples ``dt`` apart a curve deviates from its chord by at most
+    ``dt^2 / 8 * max|P''|``, and ``max|P''|`` is bounded by the largest second-derivative
+    control point (convex hull property).
+    """
+    second = derivative_control_points(control_points, 2)
+    bound = float(np.max(np.linalg.norm(second, axis=-1)))
+    if bound == 0.0:
+        return 2
+    dt = math.sqrt(8.0 * chord_tolerance / bound)
+    return int(min(4_000_001, max(2, math.ceil(1.0 / dt) + 1)))
+
+
+def check_curve(grid: GridMap, control_points: ArrayLike, tolerance: float = 1e-6) -> CurveCheck:
+    """Exact feasibility verdict for one Bezier curve (``shared/spec/feasibility.md``)."""
+    points = np.asarray(control_points, dtype=np.float64)
+    chord = 0.5 * tolerance
+    count = dense_sample_count(points, chord)
+    t = np.linspace(0.0, 1.0, count)
+    polyline = evaluate(points, t)
+    violated, cells = segment_violations(grid, polyline, shrink=tolerance - chord)
+    runs: list[tuple[float, float, int]] = []
+    if violated.any():
+        flags = np.concatenate([[False], violated, [False]])
+        starts = np.flatnonzero(~flags[:-1] & flags[1:])
+        ends = np.flatnonzero(flags[:-1] & ~flags[1:])
+        for s, e in zip(starts, ends, strict=True):
+            segment_cells = cells[s:e]
+            named = segment_cells[segment_cells >= 0]
+            runs.append((float(t[s]), float(t[e]), int(named[0]) if named.size else -1))
+    step = max(1, count // 4000)
+    distance = 0.0 if runs else clearance(grid, polyline[::step])
+    if not runs and step > 1:
+        distance = min(distance, clearance(grid, polyline[-1:]))
+    return CurveCheck(not runs, count, runs, distance)

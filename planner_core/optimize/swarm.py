@@ -1,0 +1,254 @@
+"""The shared particle-swarm loop and the pure helpers every algorithm uses (Eqs. 11-19).
+
+Every array carries a leading repetition axis: positions are ``(R, S, D)``. A single run is
+``R = 1``. Repetition ``r`` draws from its own generator, seeded by
+``SeedSequence(seed).spawn(R)[r]``, and nothing in the loop mixes repetitions, so repetition
+``r`` of a batched run equals a single run seeded with that child sequence, bit for bit.
+
+Random numbers are drawn in blocks of iterations (one call per repetition per block), which
+yields exactly the same numbers as one draw per iteration.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from planner_core.optimize.result import IterationInfo, OptimizeResult, Status
+
+__all__ = ["Swarm", "evolutionary_factor", "mean_distances", "resolve_seed", "run_swarm"]
+
+FloatArray = NDArray[np.float64]
+Objective = Callable[[FloatArray], FloatArray]
+Callback = Callable[[IterationInfo], bool | None]
+
+_BLOCK_NUMBERS = 1 << 16
+
+
+@dataclass
+class Swarm:
+    """The state of R independent swarms of S particles in D dimensions."""
+
+    position: FloatArray
+    velocity: FloatArray
+    pbest_position: FloatArray
+    pbest_cost: FloatArray
+    gbest_position: FloatArray
+    gbest_cost: FloatArray
+    gbest_index: NDArray[np.int64]
+    state: dict[str, Any] = field(default_factory=dict)
+
+
+def mean_distances(position: FloatArray) -> FloatArray:
+    """Eq. 19: mean Euclidean distance from each particle to the others, shape ``(R, S)``.
+
+    Uses the Gram matrix of the positions centred on the swarm mean, so one batched matrix
+    product serves all repetitions and centring keeps the result accurate when the swarm has
+    collapsed far from the origin.
+    """
+    count = position.shape[-2]
+    centred = position - position.mean(axis=-2, keepdims=True)
+    gram = centred @ np.swapaxes(centred, -1, -2)
+    norms = np.einsum("...ii->...i", gram)
+    squared = norms[..., :, None] + norms[..., None, :] - 2.0 * gram
+    np.maximum(squared, 0.0, out=squared)
+    diagonal = np.arange(count)
+    squared[..., diagonal, diagonal] = 0.0
+    return np.sqrt(squared).sum(axis=-1) / (count - 1)
+
+
+def evolutionary_factor(position: FloatArray, best_index: NDArray[np.int64]) -> FloatArray:
+    """Eq. 18: ``E_f = (d_gb - d_min) / (d_max - d_min)`` per repetition, in [0, 1].
+
+    ``d_gb`` is the mean distance (Eq. 19) of the particle that owns the global best
+    (``best_index``), at its current position; ``E_f = 0`` when all distances are equal.
+    """
+    distances = mean_distances(position)
+    d_min = distances.min(axis=-1)
+    d_max = distances.max(axis=-1)
+    d_gb = np.take_along_axis(distances, best_index[:, None], axis=-1)[:, 0]
+    spread = d_max - d_min
+    with np.errstate(divide="ignore", invalid="ignore"):
+        factor = np.where(spread > 0, (d_gb - d_min) / spread, 0.0)
+    return np.clip(factor, 0.0, 1.0)
+
+
+def resolve_seed(seed: int | np.random.SeedSequence | None) -> np.random.SeedSequence:
+    """A SeedSequence for ``seed``; a fresh one (whose entropy can be echoed) for None."""
+    if isinstance(seed, np.random.SeedSequence):
+        return seed
+    return np.random.SeedSequence(seed)
+
+
+class _RandomBlocks:
+    """Uniform numbers for each iteration, drawn per repetition in blocks of iterations."""
+
+    def __init__(self, generators: list[np.random.Generator], shape: tuple[int, ...]) -> None:
+        self.generators = generators
+        self.shape = shape
+        per_iteration = int(np.prod(shape)) if shape else 0
+        self.block = max(1, _BLOCK_NUMBERS // max(per_iteration, 1))
+        self.buffer = np.empty((len(generators), self.block, *shape))
+        self.used = self.block
+        self.available = self.block
+
+    def next(self, remaining: int) -> FloatArray:
+        if self.used == self.available:
+            self.available = min(self.block, remaining)
+            for generator, out in zip(self.generators, self.buffer, strict=True):
+                generator.random(out=out[: self.available])
+            self.used = 0
+        numbers = self.buffer[:, self.used]
+        self.used += 1
+        return numbers
+
+
+def run_swarm(
+    algorithm: Any,
+    objective: Objective,
+    lower: FloatArray,
+    upper: FloatArray,
+    *,
+    swarm_size: int,
+    iterations: int,
+    generators: list[np.random.Generator],
+    options: dict[str, Any],
+    initial_positions: FloatArray | None,
+    callback: Callback | None,
+    time_budget_s: float | None,
+) -> tuple[Swarm, FloatArray, int, Status, str, float]:
+    """Run the shared PSO loop; returns the final swarm, the history and how it ended.
+
+    Order per iteration (spec section 1.3): the algorithm's velocity rule, velocity clamp
+    ``|v| <= velocity_clamp * (upper - lower)``, position update (Eqs. 12/14), bound handling,
+    evaluation, synchronous pbest/gbest update.
+    """
+    started = time.perf_counter()
+    repetitions = len(generators)
+    dimension = lower.size
+    span = upper - lower
+    position = _initial_positions(generators, lower, span, swarm_size, initial_positions)
+    cost = _evaluate(objective, position)
+    best_index = np.argmin(cost, axis=-1)
+    rows = np.arange(repetitions)
+    swarm = Swarm(
+        position=position,
+        velocity=np.zeros_like(position),
+        pbest_position=position.copy(),
+        pbest_cost=cost,
+        gbest_position=position[rows, best_index].copy(),
+        gbest_cost=cost[rows, best_index].copy(),
+        gbest_index=best_index,
+    )
+    algorithm.initialise(swarm, options, iterations)
+    clamp = options.get("velocity_clamp")
+    vmax = None if clamp is None else float(clamp) * span
+    reflect = options.get("bound_handling", "clip") == "reflect"
+    random = _RandomBlocks(generators, (algorithm.random_planes, swarm_size, dimension))
+    history = np.empty((repetitions, iterations + 1))
+    history[:, 0] = swarm.gbest_cost
+    status: Status = "succeeded"
+    message = f"completed {iterations} iterations"
+    done = 0
+    for k in range(iterations):
+        velocity = algorithm.velocity(swarm, options, k, iterations, random.next(iterations - k))
+        if vmax is not None:
+            np.minimum(velocity, vmax, out=velocity)
+            np.maximum(velocity, -vmax, out=velocity)
+        algorithm.commit_velocity(swarm, velocity, k)
+        swarm.velocity = velocity
+        swarm.position += velocity
+        if reflect:
+            over = swarm.position > upper
+            under = swarm.position < lower
+            swarm.position[over] = (2.0 * upper - swarm.position)[over]
+            swarm.position[under] = (2.0 * lower - swarm.position)[under]
+        np.clip(swarm.position, lower, upper, out=swarm.position)
+        cost = _evaluate(objective, swarm.position)
+        improved = cost < swarm.pbest_cost
+        swarm.pbest_cost = np.where(improved, cost, swarm.pbest_cost)
+        swarm.pbest_position = np.where(improved[..., None], swarm.position, swarm.pbest_position)
+        swarm.gbest_index = np.argmin(swarm.pbest_cost, axis=-1)
+        swarm.gbest_cost = swarm.pbest_cost[rows, swarm.gbest_index]
+        swarm.gbest_position = swarm.pbest_position[rows, swarm.gbest_index]
+        algorithm.record(swarm, k)
+        done = k + 1
+        history[:, done] = swarm.gbest_cost
+        elapsed = time.perf_counter() - started
+        if callback is not None and done < iterations:
+            info = IterationInfo(done, iterations, swarm.gbest_cost, swarm.gbest_position, elapsed)
+            if callback(info):
+                status, message = "stopped", f"stopped by the callback after {done} iterations"
+                break
+        if time_budget_s is not None and elapsed >= time_budget_s and done < iterations:
+            status = "time_budget_exhausted"
+            message = f"time budget of {time_budget_s} s used up after {done} iterations"
+            break
+    return swarm, history[:, : done + 1], done, status, message, time.perf_counter() - started
+
+
+def _initial_positions(
+    generators: list[np.random.Generator],
+    lower: FloatArray,
+    span: FloatArray,
+    swarm_size: int,
+    initial: FloatArray | None,
+) -> FloatArray:
+    """Uniform positions in the bounds, after any given initial particles."""
+    repetitions, dimension = len(generators), lower.size
+    position = np.empty((repetitions, swarm_size, dimension))
+    given = 0
+    if initial is not None:
+        seeds = np.broadcast_to(initial, (repetitions, *initial.shape[-2:]))
+        given = seeds.shape[-2]
+        position[:, :given] = np.clip(seeds, lower, lower + span)
+    for generator, out in zip(generators, position, strict=True):
+        if given < swarm_size:
+            out[given:] = lower + span * generator.random((swarm_size - given, dimension))
+    return position
+
+
+def _evaluate(objective: Objective, position: FloatArray) -> FloatArray:
+    cost = np.asarray(objective(position), dtype=np.float64)
+    if cost.shape != position.shape[:-1]:
+        raise ValueError(
+            f"objective returned shape {cost.shape}, expected {position.shape[:-1]} "
+            "(one cost per particle)"
+        )
+    return np.where(np.isnan(cost), np.inf, cost)
+
+
+def make_result(
+    swarm: Swarm,
+    history: FloatArray,
+    nit: int,
+    status: Status,
+    message: str,
+    elapsed: float,
+    *,
+    single: bool,
+    seed: int | None,
+    algorithm: str,
+    options: dict[str, Any],
+) -> OptimizeResult:
+    """Assemble the public result (dropping the repetition axis for a single run)."""
+    repetitions, swarm_size = swarm.pbest_cost.shape
+    x, fun = swarm.gbest_position.copy(), swarm.gbest_cost.copy()
+    return OptimizeResult(
+        x=x[0] if single else x,
+        fun=float(fun[0]) if single else fun,
+        history=history[0] if single else history,
+        nit=nit,
+        nfev=repetitions * swarm_size * (nit + 1),
+        seed=seed,
+        algorithm=algorithm,
+        options=options,
+        status=status,
+        message=message,
+        elapsed_s=elapsed,
+    )

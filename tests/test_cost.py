@@ -1,0 +1,71 @@
+"""The path cost of Eq. 10: terms, penalty and batching."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from planner_core.bezier import sample_curve
+from planner_core.cost import CostWeights, PathCost
+from planner_core.grid_map import GridMap
+
+
+def _swarm(seed: int = 0, count: int = 12) -> np.ndarray:
+    points = np.random.default_rng(seed).uniform(0, 160, (count, 7, 2))
+    points[:, 0] = (5, 5)
+    points[:, -1] = (155, 155)
+    return points
+
+
+def test_breakdown_terms_sum_to_total(paper_map: GridMap) -> None:
+    cost = PathCost(paper_map, 6, 501, clearance=0.5)
+    b = cost.breakdown(_swarm())
+    np.testing.assert_allclose(
+        b.weighted_length + b.weighted_curvature + b.weighted_curvature_derivative + b.penalty,
+        b.total,
+    )
+    np.testing.assert_allclose(b.weighted_curvature, 10000 * b.max_curvature)
+    np.testing.assert_allclose(b.penalty, 29 * b.infeasible_length)
+
+
+def test_terms_match_the_sampled_geometry(paper_map: GridMap) -> None:
+    points = _swarm(1, 3)
+    b = PathCost(paper_map, 6, 1001).breakdown(points)
+    samples = sample_curve(points, 1001)
+    np.testing.assert_allclose(b.length, samples.arc_length[:, -1], rtol=1e-5)
+    np.testing.assert_allclose(b.max_curvature, np.abs(samples.curvature).max(axis=1), rtol=1e-12)
+    np.testing.assert_allclose(
+        b.max_curvature_derivative, np.abs(samples.curvature_derivative).max(axis=1), rtol=1e-10
+    )
+    ds = PathCost(paper_map, 6, 1001, curvature_derivative="ds").breakdown(points)
+    np.testing.assert_allclose(
+        ds.max_curvature_derivative, np.abs(samples.curvature_derivative_ds).max(axis=1), rtol=1e-10
+    )
+
+
+def test_batched_cost_equals_one_particle_at_a_time(paper_map: GridMap) -> None:
+    cost = PathCost(paper_map, 6, 301, clearance=1.0)
+    swarm = _swarm(2, 9)
+    batched = cost(swarm)
+    singles = np.array([cost(p[None])[0] for p in swarm])
+    np.testing.assert_allclose(batched, singles, rtol=1e-13)
+    assert cost(swarm.reshape(3, 3, 7, 2)).shape == (3, 3)
+
+
+def test_penalty_counts_blocked_length(paper_map: GridMap) -> None:
+    # The straight diagonal crosses blocked cell 204 for 10*sqrt(2) units.
+    line = np.linspace([5.0, 5.0], [155.0, 155.0], 7)[None]
+    b = PathCost(paper_map, 6, 20001, CostWeights(penalty_ratio=30)).breakdown(line)
+    assert b.max_curvature[0] == pytest.approx(0, abs=1e-12)
+    assert b.infeasible_length[0] == pytest.approx(10 * np.sqrt(2), abs=0.02)
+    assert b.total[0] == pytest.approx(150 * np.sqrt(2) + 29 * 10 * np.sqrt(2), abs=0.6)
+
+
+def test_degenerate_curve_costs_infinity(paper_map: GridMap) -> None:
+    flat = np.full((1, 7, 2), 5.0)
+    assert np.isinf(PathCost(paper_map, 6, 11)(flat)[0])
+
+
+def test_shape_is_checked(paper_map: GridMap) -> None:
+    with pytest.raises(ValueError):
+        PathCost(paper_map, 6, 11)(np.zeros((2, 5, 2)))

@@ -1,0 +1,86 @@
+"""Feasibility: the margin field, the exact segment test and the curve verdict."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from planner_core.bezier import evaluate
+from planner_core.feasibility import ObstacleField, check_curve, clearance, segment_violations
+from planner_core.grid_map import GridMap
+
+
+def _distance_to_blocked(grid: GridMap, point: np.ndarray) -> float:
+    best = np.inf
+    for cell in grid.blocked_cells:
+        row, col = divmod(int(cell), grid.width)
+        low = np.array([col, row]) * grid.cell_size
+        gap = np.maximum(np.maximum(low - point, point - (low + grid.cell_size)), 0)
+        best = min(best, float(np.hypot(*gap)))
+    return best
+
+
+def test_field_without_margin_is_definition_1(paper_map: GridMap) -> None:
+    points = np.random.default_rng(0).uniform(-20, 180, (20000, 2))
+    np.testing.assert_array_equal(
+        ObstacleField(paper_map).bad(points), ~paper_map.points_feasible(points)
+    )
+
+
+@pytest.mark.parametrize("margin", [0.3, 1.0, 4.9])
+def test_field_with_margin_matches_brute_force_distance(paper_map: GridMap, margin: float) -> None:
+    points = np.random.default_rng(1).uniform(-5, 165, (1500, 2))
+    field = ObstacleField(paper_map, margin)
+    expected = []
+    for p in points:
+        inside = 0 <= p[0] < 160 and 0 <= p[1] < 160
+        edge = min(p[0], p[1], 160 - p[0], 160 - p[1])
+        blocked = inside and paper_map.points_feasible(p[None])[0] is np.False_
+        expected.append(
+            not inside or blocked or edge < margin or _distance_to_blocked(paper_map, p) < margin
+        )
+    np.testing.assert_array_equal(field.bad(points), expected)
+
+
+def test_field_rejects_margin_of_half_a_cell(paper_map: GridMap) -> None:
+    with pytest.raises(ValueError):
+        ObstacleField(paper_map, 5.0)
+
+
+def test_segment_check_catches_a_corner_cut_that_points_miss(paper_map: GridMap) -> None:
+    # Both ends are in free cells 201 and 186; the segment crosses the corner of blocked 202.
+    segment = np.array([[99.5, 121.0], [101.0, 119.5]])
+    assert paper_map.points_feasible(segment).all()
+    violated, cells = segment_violations(paper_map, segment)
+    assert violated.tolist() == [True] and cells.tolist() == [202]
+    touching = np.array([[99.0, 121.0], [101.0, 119.0]])  # passes exactly through the corner
+    assert segment_violations(paper_map, touching, shrink=1e-6)[0].tolist() == [False]
+
+
+def test_segment_check_handles_long_segments_and_the_map_edge(paper_map: GridMap) -> None:
+    violated, cells = segment_violations(paper_map, np.array([[5, 5], [155, 155.0]]))
+    assert violated.tolist() == [True] and cells.tolist() == [204]
+    out = segment_violations(paper_map, np.array([[5, 5], [-3, 5.0]]))
+    assert out[0].tolist() == [True] and out[1].tolist() == [-1]
+    clear = segment_violations(paper_map, np.array([[5, 5], [5, 55.0], [65, 55.0]]))
+    assert clear[0].tolist() == [False, False]
+
+
+def test_curve_verdict_agrees_with_dense_resampling(paper_map: GridMap) -> None:
+    rng = np.random.default_rng(4)
+    for _ in range(30):
+        points = rng.uniform(0, 160, (7, 2))
+        verdict = check_curve(paper_map, points)
+        dense = evaluate(points, np.linspace(0, 1, 200001))
+        points_ok = paper_map.points_feasible(dense).all()
+        if verdict.feasible:
+            assert points_ok
+            assert verdict.min_clearance >= 0
+        if not points_ok:
+            assert not verdict.feasible and verdict.violations
+
+
+def test_clearance_of_points(paper_map: GridMap) -> None:
+    # Cell 7 spans x 70..80, y 0..10; a point at (65, 5) is 5 units from it.
+    assert clearance(paper_map, np.array([[65.0, 5.0]])) == pytest.approx(5.0)
+    assert clearance(paper_map, np.array([[75.0, 5.0]])) == 0.0
