@@ -10,7 +10,7 @@ Q6): the arc length that lies in bad places counts ``penalty_ratio`` times in th
 
     ``penalty = (penalty_ratio - 1) * w1 * L_bad``,
 
-where ``L_bad`` is the arc length carried by the samples that :class:`ObstacleField` marks
+where ``L_bad`` is the arc length carried by the samples that ``feasibility.ObstacleField`` marks
 bad (inside a blocked cell, outside the map, or closer than ``clearance`` to either), each
 sample carrying its trapezoid share ``|P'(t_i)| * w_i``. It does not depend on the sample count.
 """
@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from planner_core.bezier import BezierBasis
-from planner_core.feasibility import ObstacleField
+from planner_core.feasibility import obstacle_field
 from planner_core.grid_map import GridMap
 
 __all__ = ["CostBreakdown", "CostWeights", "PathCost"]
@@ -92,13 +92,31 @@ class PathCost:
         self.samples = int(samples)
         self.weights = weights or CostWeights()
         self.curvature_derivative = curvature_derivative
-        self.field = ObstacleField(grid, clearance)
+        self.field = obstacle_field(grid, float(clearance))
         basis = BezierBasis.get(self.degree, self.samples)
         self._matrix = basis.matrix
         step = 1.0 / (self.samples - 1)
         trapezoid = np.full(self.samples, step)
         trapezoid[[0, -1]] = 0.5 * step
         self._trapezoid = trapezoid
+        self._buffers: dict[int, dict[str, FloatArray]] = {}
+
+    def _workspace(self, count: int) -> dict[str, FloatArray]:
+        """Preallocated buffers for ``count`` curves (reused: allocating them per call costs
+        more than the arithmetic, see ``shared/spec/performance-notes.md``)."""
+        work = self._buffers.get(count)
+        if work is None:
+            shape = (self.samples, count)
+            work = {
+                name: np.empty(shape)
+                for name in ("speed_sq", "speed", "cross", "power", "numerator", "scratch")
+            }
+            work["x"] = np.empty((4 * self.samples, count))
+            work["y"] = np.empty((4 * self.samples, count))
+            if len(self._buffers) > 8:
+                self._buffers.clear()
+            self._buffers[count] = work
+        return work
 
     def __call__(self, control_points: ArrayLike) -> FloatArray:
         """Total cost J for control points of shape ``(..., n + 1, 2)``."""
@@ -114,40 +132,51 @@ class PathCost:
         batch = points.shape[:-2]
         flat = points.reshape(-1, self.degree + 1, 2)
         count = flat.shape[0]
-        # (n+1, 2*S) so that one matrix product gives every sample of every particle.
-        columns = np.ascontiguousarray(flat.transpose(1, 2, 0)).reshape(self.degree + 1, -1)
-        stacked = (self._matrix @ columns).reshape(4, self.samples, 2, count)
-        x0, y0 = stacked[0, :, 0], stacked[0, :, 1]
-        x1, y1 = stacked[1, :, 0], stacked[1, :, 1]
-        x2, y2 = stacked[2, :, 0], stacked[2, :, 1]
-        x3, y3 = stacked[3, :, 0], stacked[3, :, 1]
+        work = self._workspace(count)
+        # One product per coordinate gives position and derivatives of every sample of every
+        # particle, laid out (order, sample, particle) so each operand below is contiguous.
+        np.matmul(self._matrix, np.ascontiguousarray(flat[:, :, 0].T), out=work["x"])
+        np.matmul(self._matrix, np.ascontiguousarray(flat[:, :, 1].T), out=work["y"])
+        xs = work["x"].reshape(4, self.samples, count)
+        ys = work["y"].reshape(4, self.samples, count)
+        x0, x1, x2, x3 = xs
+        y0, y1, y2, y3 = ys
+        speed_sq, speed, cross = work["speed_sq"], work["speed"], work["cross"]
+        power, numerator, scratch = work["power"], work["numerator"], work["scratch"]
 
-        speed_sq = x1 * x1
-        speed_sq += y1 * y1
-        speed = np.sqrt(speed_sq)
-        cross = x1 * y2
-        cross -= y1 * x2
-        speed_cubed = speed_sq * speed
+        np.multiply(x1, x1, out=speed_sq)
+        np.multiply(y1, y1, out=scratch)
+        speed_sq += scratch
+        np.sqrt(speed_sq, out=speed)
+        np.multiply(x1, y2, out=cross)
+        np.multiply(y1, x2, out=scratch)
+        cross -= scratch
         with np.errstate(divide="ignore", invalid="ignore"):
-            kappa = np.abs(cross) / speed_cubed
-            dot = x1 * x2
-            dot += y1 * y2
-            dot *= cross
-            dot *= 3.0
-            numerator = x1 * y3
-            numerator -= y1 * x3
+            np.multiply(speed_sq, speed, out=power)  # |P'|^3
+            np.abs(cross, out=scratch)
+            scratch /= power
+            max_kappa = scratch.max(axis=0)  # Eq. 5
+            np.multiply(x1, y3, out=numerator)
+            np.multiply(y1, x3, out=scratch)
+            numerator -= scratch
             numerator *= speed_sq
-            numerator -= dot
-            speed_cubed *= speed_sq
+            np.multiply(x1, x2, out=scratch)
+            np.multiply(y1, y2, out=power)
+            scratch += power
+            scratch *= cross
+            scratch *= 3.0
+            numerator -= scratch
+            np.multiply(speed_sq, speed_sq, out=power)
+            power *= speed  # |P'|^5
             if self.curvature_derivative == "ds":
-                speed_cubed *= speed
-            numerator /= speed_cubed
+                power *= speed
+            numerator /= power
         np.abs(numerator, out=numerator)
-        max_kappa = kappa.max(axis=0)
         max_dkappa = numerator.max(axis=0)
         length = self._trapezoid @ speed
         bad = self.field.bad_xy(x0, y0)
-        bad_length = self._trapezoid @ (bad * speed)
+        np.multiply(bad, speed, out=scratch)
+        bad_length = self._trapezoid @ scratch
 
         w = self.weights
         weighted_length = w.length * length

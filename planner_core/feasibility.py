@@ -32,17 +32,33 @@ __all__ = [
     "check_curve",
     "clearance",
     "dense_sample_count",
+    "obstacle_field",
     "segment_violations",
 ]
 
 FloatArray = NDArray[np.float64]
 
-_GOOD, _CORNER, _BAD = 0, 1, 3
+_GOOD, _CORNER, _MIXED, _BAD = 0, 1, 2, 3
+_FINE_CELLS = 1 << 20
+
+
+def _box_distance(low: float, high: float, point: float) -> float:
+    """Distance from ``point`` to the interval [low, high]."""
+    return max(0.0, low - point, point - high)
 
 
 def _padded_blocked(grid: GridMap) -> NDArray[np.bool_]:
     """The blocked array with a ring of blocked cells around it (outside the map)."""
     return np.pad(grid.blocked, 1, constant_values=True)
+
+
+def obstacle_field(grid: GridMap, margin: float) -> ObstacleField:
+    """The (cached) :class:`ObstacleField` of a map for a margin; maps are immutable."""
+    cache: dict[float, ObstacleField] = grid.__dict__.setdefault("_field_cache", {})
+    field = cache.get(margin)
+    if field is None:
+        field = cache[margin] = ObstacleField(grid, margin)
+    return field
 
 
 class ObstacleField:
@@ -52,6 +68,10 @@ class ObstacleField:
     cell is bad when it lies in a side region next to a blocked neighbour, or in a corner
     region within ``margin`` of a blocked diagonal neighbour's corner. Outside the map counts
     as blocked. The answer is exact for ``0 <= margin < cell_size / 2``.
+
+    For speed a finer raster (up to 16 x 16 per cell) is classified once as all-good,
+    all-bad or mixed; a point costs one look-up there, and only points in mixed fine cells
+    (those a region line or a corner circle crosses) take the exact 3 x 3 test.
     """
 
     def __init__(self, grid: GridMap, margin: float = 0.0) -> None:
@@ -85,6 +105,49 @@ class ObstacleField:
                     core[..., ry, rx] = np.where(sides, _BAD, corner)
         table[1:-1, 1:-1] = np.where(grid.blocked[..., None, None], _BAD, core)
         self._table = table.reshape(-1)
+        self._factor = max(1, min(16, int(math.sqrt(_FINE_CELLS / (height * width)))))
+        self._fine = self._classify_fine(table).reshape(-1)
+        self._fine_width = width * self._factor
+        self._fine_height = height * self._factor
+        self._buffers: dict[
+            tuple[int, ...], tuple[FloatArray, FloatArray, NDArray[np.intp], NDArray[np.intp]]
+        ] = {}
+
+    def _classify_fine(self, table: NDArray[np.int8]) -> NDArray[np.int8]:
+        """Codes of the fine raster: _GOOD, _BAD, or _MIXED where the exact test is needed."""
+        k, size, m = self._factor, self.grid.cell_size, self.margin
+        height, width = self._shape
+        lower = np.arange(k) * (size / k)
+        upper = lower + size / k
+        first = (lower >= m).astype(int) + (lower >= size - m)
+        last = (upper > m).astype(int) + (upper > size - m)
+        fine = np.empty((height, k, width, k), dtype=np.int8)
+        for j in range(k):
+            for i in range(k):
+                codes = table[:, :, first[j] : last[j] + 1, first[i] : last[i] + 1]
+                pure = np.where((codes == _BAD).all(axis=(2, 3)), _BAD, _MIXED)
+                pure = np.where((codes == _GOOD).all(axis=(2, 3)), _GOOD, pure)
+                single = first[j] == last[j] and first[i] == last[i]
+                if single and first[i] != 1 and first[j] != 1:
+                    cx = 0.0 if first[i] == 0 else size
+                    cy = 0.0 if first[j] == 0 else size
+                    near = (
+                        _box_distance(lower[i], upper[i], cx),
+                        _box_distance(lower[j], upper[j], cy),
+                    )
+                    far = (
+                        max(abs(lower[i] - cx), abs(upper[i] - cx)),
+                        max(abs(lower[j] - cy), abs(upper[j] - cy)),
+                    )
+                    if far[0] ** 2 + far[1] ** 2 < m * m:
+                        corner = _BAD
+                    elif near[0] ** 2 + near[1] ** 2 >= m * m:
+                        corner = _GOOD
+                    else:
+                        corner = _MIXED
+                    pure = np.where(codes[:, :, 0, 0] == _CORNER, corner, pure)
+                fine[:, j, :, i] = pure
+        return fine
 
     def bad(self, points: ArrayLike) -> NDArray[np.bool_]:
         """True where a point ``(..., 2)`` is within ``margin`` of an obstacle or the map edge."""
@@ -93,6 +156,45 @@ class ObstacleField:
 
     def bad_xy(self, x: FloatArray, y: FloatArray) -> NDArray[np.bool_]:
         """:meth:`bad` for coordinates given as two arrays of the same shape."""
+        u, v, index, column = self._scratch(np.shape(x))
+        scale = self._factor / self.grid.cell_size
+        np.multiply(x, scale, out=u)
+        u += self._factor - self.grid.origin[0] * scale
+        np.multiply(y, scale, out=v)
+        v += self._factor - self.grid.origin[1] * scale
+        np.clip(u, 0, self._fine_width - 1, out=u)
+        np.clip(v, 0, self._fine_height - 1, out=v)
+        np.copyto(index, v, casting="unsafe")
+        index *= self._fine_width
+        np.copyto(column, u, casting="unsafe")
+        index += column
+        code = self._fine.take(index)
+        bad = code == _BAD
+        mixed = np.flatnonzero(code == _MIXED)
+        if mixed.size:
+            exact = self._exact(np.ravel(x)[mixed], np.ravel(y)[mixed])
+            bad.reshape(-1)[mixed] = exact
+        return bad
+
+    def _scratch(
+        self, shape: tuple[int, ...]
+    ) -> tuple[FloatArray, FloatArray, NDArray[np.intp], NDArray[np.intp]]:
+        """Reusable buffers for one input shape (allocating them per call is slower)."""
+        buffers = self._buffers.get(shape)
+        if buffers is None:
+            if len(self._buffers) > 8:
+                self._buffers.clear()
+            buffers = (
+                np.empty(shape),
+                np.empty(shape),
+                np.empty(shape, dtype=np.intp),
+                np.empty(shape, dtype=np.intp),
+            )
+            self._buffers[shape] = buffers
+        return buffers
+
+    def _exact(self, x: FloatArray, y: FloatArray) -> NDArray[np.bool_]:
+        """The 3 x 3 region test, for points the fine raster leaves open."""
         size = self.grid.cell_size
         height, width = self._shape
         with np.errstate(invalid="ignore"):
@@ -141,7 +243,8 @@ def segment_violations(
     """Which segments of a polyline enter a blocked cell or leave the map.
 
     A segment violates when it meets the open square of a blocked cell shrunk by ``shrink`` on
-    every side, or when one of its points lies more than ``shrink`` outside the map. Returns the
+    every side, or when one of its points lies more than ``shrink`` outside the map. A negative
+    ``shrink`` grows the squares and shrinks the map instead (a conservative test). Returns the
     per-segment flag ``(M - 1,)`` and the first offending cell number per segment (-1 for
     outside the map or no violation). Segments longer than half a cell are split internally,
     so every piece meets at most the 2 x 2 cells of its bounding box.
@@ -164,8 +267,11 @@ def segment_violations(
     height, width = padded.shape
     local_a = (a - np.array(grid.origin)) / size + 1.0
     local_b = (b - np.array(grid.origin)) / size + 1.0
-    base = np.floor(np.minimum(local_a, local_b))
-    top = np.floor(np.maximum(local_a, local_b))
+    reach = max(-shrink, 0.0) / size
+    if reach > 0.25:
+        raise ValueError("a negative shrink (grown squares) must stay below a quarter cell")
+    base = np.floor(np.minimum(local_a, local_b) - reach)
+    top = np.floor(np.maximum(local_a, local_b) + reach)
     direction = b - a
     hit_any = np.zeros(a.shape[0], dtype=bool)
     hit_cell = np.full(a.shape[0], -1, dtype=np.int64)
@@ -265,25 +371,46 @@ def dense_sample_count(control_points: ArrayLike, chord_tolerance: float) -> int
     return int(min(4_000_001, max(2, math.ceil(1.0 / dt) + 1)))
 
 
-def check_curve(grid: GridMap, control_points: ArrayLike, tolerance: float = 1e-6) -> CurveCheck:
-    """Exact feasibility verdict for one Bezier curve (``shared/spec/feasibility.md``)."""
+def check_curve(
+    grid: GridMap,
+    control_points: ArrayLike,
+    tolerance: float = 1e-6,
+    coarse_chord: float | None = None,
+) -> CurveCheck:
+    """Exact feasibility verdict for one Bezier curve (``shared/spec/feasibility.md``).
+
+    Two levels: a coarse polyline whose chords stay within ``coarse_chord`` of the curve
+    (default 1 % of a cell) is tested against blocked squares grown by that much; the t
+    intervals it cannot clear are re-sampled finely enough (chord error ``tolerance / 2``) and
+    tested against squares shrunk by ``tolerance / 2``, so the curve is reported infeasible
+    exactly when it reaches more than ``tolerance`` into a blocked cell or beyond the map edge.
+    """
     points = np.asarray(control_points, dtype=np.float64)
     chord = 0.5 * tolerance
-    count = dense_sample_count(points, chord)
-    t = np.linspace(0.0, 1.0, count)
-    polyline = evaluate(points, t)
-    violated, cells = segment_violations(grid, polyline, shrink=tolerance - chord)
+    coarse_tol = 0.01 * grid.cell_size if coarse_chord is None else coarse_chord
+    coarse_count = dense_sample_count(points, coarse_tol)
+    coarse_t = np.linspace(0.0, 1.0, coarse_count)
+    coarse = evaluate(points, coarse_t)
+    unsure, _ = segment_violations(grid, coarse, shrink=-coarse_tol)
     runs: list[tuple[float, float, int]] = []
-    if violated.any():
-        flags = np.concatenate([[False], violated, [False]])
-        starts = np.flatnonzero(~flags[:-1] & flags[1:])
-        ends = np.flatnonzero(flags[:-1] & ~flags[1:])
-        for s, e in zip(starts, ends, strict=True):
-            segment_cells = cells[s:e]
-            named = segment_cells[segment_cells >= 0]
-            runs.append((float(t[s]), float(t[e]), int(named[0]) if named.size else -1))
-    step = max(1, count // 4000)
-    distance = 0.0 if runs else clearance(grid, polyline[::step])
-    if not runs and step > 1:
-        distance = min(distance, clearance(grid, polyline[-1:]))
-    return CurveCheck(not runs, count, runs, distance)
+    samples = coarse_count
+    if unsure.any():
+        fine_count = dense_sample_count(points, chord)
+        left, right = coarse_t[:-1][unsure], coarse_t[1:][unsure]
+        per = np.maximum(2, np.ceil((right - left) * (fine_count - 1)).astype(np.int64) + 1)
+        owner = np.repeat(np.arange(per.size), per)
+        step = np.arange(owner.size) - np.repeat(np.cumsum(per) - per, per)
+        t = left[owner] + (right - left)[owner] * step / (per[owner] - 1)
+        polyline = evaluate(points, t)
+        violated, cells = segment_violations(grid, polyline, shrink=tolerance - chord)
+        violated &= owner[:-1] == owner[1:]  # no segment joins two separate intervals
+        samples += int(t.size)
+        if violated.any():
+            flags = np.concatenate([[False], violated, [False]])
+            starts = np.flatnonzero(~flags[:-1] & flags[1:])
+            ends = np.flatnonzero(flags[:-1] & ~flags[1:])
+            for first, end in zip(starts, ends, strict=True):
+                named = cells[first:end][cells[first:end] >= 0]
+                runs.append((float(t[first]), float(t[end]), int(named[0]) if named.size else -1))
+    distance = 0.0 if runs else clearance(grid, evaluate(points, np.linspace(0.0, 1.0, 1001)))
+    return CurveCheck(not runs, samples, runs, distance)
