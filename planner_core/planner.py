@@ -42,7 +42,9 @@ __all__ = [
     "PlanResult",
     "PlanSettings",
     "PlanningError",
+    "check_settings",
     "plan",
+    "validate_endpoints",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -177,8 +179,8 @@ class PlanResult:
     The path arrays are aligned: ``t`` (curve parameter in [0, 1]), ``x``, ``y``, ``s`` (arc
     length), ``heading`` (radians), ``curvature`` (signed, 1/unit), ``curvature_derivative``
     (d kappa / dt) and ``curvature_derivative_ds`` (d kappa / ds). ``cost`` is J of Eq. 10 for
-    the returned curve at ``samples`` samples (search margin included in the penalty);
-    ``history`` is the best search cost per iteration of the chosen attempt.
+    the returned curve at ``samples`` samples, its penalty by Definition 1 (no margin);
+    ``history`` is the best search cost (margin included) per iteration of the chosen attempt.
     ``feasible`` is the exact verdict; ``min_clearance`` is the distance to the nearest
     blocked cell of the map as given (before inflation).
     """
@@ -239,7 +241,8 @@ def validate_endpoints(
     return points["start"], points["goal"]
 
 
-def _check_settings(settings: PlanSettings, grid: GridMap) -> None:
+def check_settings(settings: PlanSettings, grid: GridMap) -> None:
+    """PlanningError naming the first setting out of range for this map."""
     checks = [
         (settings.method in ("bezier", "cubic_segments"), "method", "'bezier' or 'cubic_segments'"),
         (
@@ -374,7 +377,7 @@ def plan(
     """
     started = time.perf_counter()
     settings = settings or PlanSettings()
-    _check_settings(settings, grid)
+    check_settings(settings, grid)
     planning_grid = grid.inflate(settings.inflation_radius)
     start_xy, goal_xy = validate_endpoints(planning_grid, start, goal)
     try:
@@ -564,7 +567,7 @@ def _assemble(
         problem.cost.degree,
         settings.samples,
         settings.weights,
-        settings.clearance_for(planning_grid),
+        0.0,
         settings.curvature_derivative,
     )
     breakdown = problem.breakdown(result.x, final_cost)

@@ -8,7 +8,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from planner_core.optimize.algorithms import ALGORITHMS, AlgorithmSpec, fractional_coefficients
+from planner_core.optimize.algorithms import (
+    ALGORITHMS,
+    COMMON_DEFAULTS,
+    AlgorithmSpec,
+    fractional_coefficients,
+)
 from planner_core.optimize.result import IterationInfo, OptimizeResult
 from planner_core.optimize.swarm import (
     Callback,
@@ -22,6 +27,7 @@ from planner_core.optimize.swarm import (
 
 __all__ = [
     "ALGORITHMS",
+    "COMMON_DEFAULTS",
     "AlgorithmSpec",
     "IterationInfo",
     "OptimizeResult",

@@ -1,0 +1,123 @@
+"""The FastAPI application: lifespan (store, job manager), middleware, routers, errors."""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import AsyncIterator, Awaitable, Callable
+from contextlib import asynccontextmanager
+from typing import Any
+
+from fastapi import FastAPI, Request, Response
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
+
+from service import problems
+from service.jobs import JobManager
+from service.metrics import record_request
+from service.routes import benchmarks, meta, plans
+from service.settings import Settings
+from service.store import JobStore
+
+DESCRIPTION = """\
+Smooth, collision-free paths for differential-drive robots: one high-degree Bezier curve
+whose control points an improved particle swarm optimiser (adaptive fractional-order
+velocity) places to minimise length + max |curvature| + max |curvature derivative| on a grid
+map (Song, Wang & Zou). Plans and benchmark runs are jobs: POST queues one (202 + Location),
+GET reads it (``?wait=`` long-polls), DELETE cancels it, ``/events`` streams its progress.
+Errors are RFC 9457 ``application/problem+json``.
+"""
+
+
+class BodyLimit:
+    """Answer 413 to bodies over ``limit`` bytes, declared or streamed."""
+
+    def __init__(self, app: ASGIApp, limit: int) -> None:
+        self.app, self.limit = app, limit
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        declared = dict(scope.get("headers") or []).get(b"content-length")
+        if declared is not None and declared.isdigit() and int(declared) > self.limit:
+            await self._reject(scope, receive, send)
+            return
+        seen = 0
+
+        async def counting() -> Message:
+            nonlocal seen
+            message = await receive()
+            if message["type"] == "http.request":
+                seen += len(message.get("body", b""))
+                if seen > self.limit:
+                    raise _TooLarge
+            return message
+
+        try:
+            await self.app(scope, counting, send)
+        except _TooLarge:
+            await self._reject(scope, receive, send)
+
+    async def _reject(self, scope: Scope, receive: Receive, send: Send) -> None:
+        request = Request(scope, receive)
+        response = problems.problem_response(
+            request,
+            413,
+            "too-large",
+            "Request too large",
+            f"the body is over the limit of {self.limit} bytes",
+            limit=f"max_body_bytes={self.limit}",
+        )
+        await response(scope, receive, send)
+
+
+class _TooLarge(Exception):
+    pass
+
+
+def create_app(settings: Settings | None = None, executor: Any = None) -> FastAPI:
+    """Build the app; ``executor`` replaces the process pool (tests, Dask)."""
+    settings = settings or Settings()
+    logging.basicConfig(level=settings.log_level.upper())
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        store = JobStore(settings.db)
+        manager = JobManager(settings, store, executor)
+        app.state.settings, app.state.store, app.state.manager = settings, store, manager
+        await manager.start()
+        try:
+            yield
+        finally:
+            await manager.stop()
+            store.close()
+
+    app = FastAPI(
+        title="pathplan",
+        version="0.1.0",
+        description=DESCRIPTION,
+        lifespan=lifespan,
+        openapi_tags=[
+            {"name": "plans", "description": "Smooth path planning jobs"},
+            {"name": "benchmarks", "description": "The paper's Table II benchmark suite as jobs"},
+            {"name": "catalogue", "description": "Built-in maps and the optimiser registry"},
+            {"name": "operations", "description": "Health, readiness and metrics"},
+        ],
+    )
+    app.state.settings = settings
+    problems.install(app)
+
+    @app.middleware("http")
+    async def count_requests(
+        request: Request, call_next: Callable[[Request], Awaitable[Response]]
+    ) -> Response:
+        response = await call_next(request)
+        route = request.scope.get("route")
+        record_request(request.method, getattr(route, "path", "unmatched"), response.status_code)
+        return response
+
+    app.add_middleware(BodyLimit, limit=settings.max_body_bytes)
+    app.include_router(plans.router)
+    app.include_router(benchmarks.router)
+    app.include_router(meta.catalogue)
+    app.include_router(meta.operations)
+    return app

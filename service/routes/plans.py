@@ -1,0 +1,47 @@
+"""``/v1/plans``: planning jobs."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from pydantic import BaseModel
+
+from service.convert import validate_plan
+from service.models import PlanJob, PlanRequest, ValidatedPlan
+from service.routes.jobs import build_router
+from service.settings import Settings
+
+
+def validate(body: PlanRequest, settings: Settings) -> tuple[dict[str, Any], BaseModel]:
+    """Check a plan request fully; the worker payload and the validate_only answer."""
+    grid, plan_settings, work = validate_plan(body, settings)
+    request = body.model_dump(mode="json")
+    payload = {
+        "request": request,
+        "max_cells": settings.max_cells,
+        "max_control_points": settings.max_control_points,
+    }
+    free = (
+        plan_settings.waypoints
+        if plan_settings.method == "cubic_segments"
+        else plan_settings.control_points - 2
+    )
+    validated = ValidatedPlan(
+        request=request,
+        cells=grid.width * grid.height,
+        dimensions=2 * free,
+        evaluations=plan_settings.swarm_size * (plan_settings.iterations + 1),
+        work=work,
+    )
+    return payload, validated
+
+
+router = build_router(
+    kind="plan",
+    path="/v1/plans",
+    noun="plan",
+    request_model=PlanRequest,
+    job_model=PlanJob,
+    validated_model=ValidatedPlan,
+    validate=validate,
+)

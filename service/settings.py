@@ -1,0 +1,37 @@
+"""Service configuration: environment variables with the ``PLANNER_`` prefix (settings.md)."""
+
+from __future__ import annotations
+
+import os
+
+from pydantic import Field
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+
+class Settings(BaseSettings):
+    """Every setting of the service, each an environment variable ``PLANNER_<NAME>``."""
+
+    model_config = SettingsConfigDict(env_prefix="PLANNER_", extra="ignore")
+
+    host: str = Field("127.0.0.1", description="address uvicorn listens on")
+    port: int = Field(8000, description="port uvicorn listens on")
+    workers: int = Field(
+        default_factory=lambda: os.cpu_count() or 1, ge=1, description="worker processes"
+    )
+    max_queued: int = Field(256, ge=1, description="queued jobs before POST answers 503")
+    job_timeout_s: float = Field(300.0, gt=0, description="wall-clock limit of one job")
+    db: str = Field("./pathplan-jobs.sqlite3", description="path of the SQLite job store")
+    retention_s: float = Field(7 * 86400.0, gt=0, description="how long finished jobs are kept")
+    api_key: str | None = Field(None, description="when set, /v1 requires this bearer token")
+    dask_scheduler: str | None = Field(None, description="run jobs on this Dask scheduler")
+    log_level: str = Field("info", description="log level")
+    max_cells: int = Field(4_000_000, ge=1, description="largest map, in cells")
+    max_control_points: int = Field(25, ge=3, description="most control points of a curve")
+    max_plan_work: int = Field(
+        200_000_000, ge=1, description="limit on swarm_size x iterations x search_samples"
+    )
+    max_benchmark_work: int = Field(
+        20 * 20 * 20000 * 50 * 24, ge=1, description="limit on S x D x iterations x reps x cells"
+    )
+    max_body_bytes: int = Field(16 * 1024 * 1024, ge=1024, description="largest request body")
+    shutdown_grace_s: float = Field(10.0, ge=0, description="wait for running jobs at shutdown")

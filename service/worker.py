@@ -1,0 +1,118 @@
+"""What runs in a worker process: one plan or benchmark job, reporting progress to the store.
+
+Workers check for cancellation and for the job's time limit at every iteration (progress is
+written at most every ``REPORT_EVERY_S`` seconds), so a cancelled or overdue job stops at its
+next iteration.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import replace
+from typing import Any
+
+from planner_core.planner import NoPathError, PlanningError, PlanProgress, plan
+from planner_core.suite import CellProgress, run_suite
+from service.convert import benchmark_result_json, build_map, plan_result_json, plan_settings
+from service.models import PlanRequest
+from service.store import WorkerStore
+
+REPORT_EVERY_S = 0.1
+
+
+class _Reporter:
+    """Throttled progress writer that also answers "should I stop?"."""
+
+    def __init__(self, store: WorkerStore, deadline: float) -> None:
+        self.store = store
+        self.deadline = deadline
+        self.last = 0.0
+        self.cancelled = False
+        self.timed_out = False
+
+    def __call__(self, progress: dict[str, Any], final: bool = False) -> bool:
+        now = time.monotonic()
+        if now >= self.deadline:
+            self.timed_out = True
+            return True
+        if final or now - self.last >= REPORT_EVERY_S:
+            self.last = now
+            self.cancelled = self.store.progress(progress)
+        return self.cancelled
+
+
+def run_job(
+    job_id: str, kind: str, payload: dict[str, Any], db_path: str, timeout_s: float
+) -> dict[str, Any]:
+    """Run one job; returns ``{"status": ..., "result" | "error": ...}`` for the manager.
+
+    ``payload`` is what the API validated: for a plan ``{"request", "max_cells",
+    "max_control_points"}``, for a benchmark the normalised suite arguments.
+    """
+    store = WorkerStore(db_path, job_id)
+    try:
+        store.started(os.getpid())
+        reporter = _Reporter(store, time.monotonic() + timeout_s)
+        if kind == "plan":
+            outcome = _run_plan(payload, reporter)
+        else:
+            outcome = _run_benchmark(payload, reporter)
+        if reporter.timed_out:
+            return {"status": "failed", "error": f"job time limit of {timeout_s:g} s exceeded"}
+        if reporter.cancelled:
+            return {"status": "cancelled", "error": "cancelled on request"}
+        return outcome
+    finally:
+        store.close()
+
+
+def _run_plan(payload: dict[str, Any], report: _Reporter) -> dict[str, Any]:
+    request = PlanRequest.model_validate(payload["request"])
+    grid = build_map(request, max_cells=payload["max_cells"])
+    settings = replace(plan_settings(request), max_control_points=payload["max_control_points"])
+
+    def callback(progress: PlanProgress) -> bool:
+        return report(
+            {
+                "iteration": progress.iteration,
+                "iterations": progress.iterations,
+                "best_cost": progress.best_cost,
+                "attempt": progress.attempt,
+                "attempts": progress.attempts,
+            }
+        )
+
+    try:
+        start, goal = (request.start.x, request.start.y), (request.goal.x, request.goal.y)
+        result = plan(grid, start, goal, settings, callback)
+    except (NoPathError, PlanningError) as exc:
+        return {"status": "failed", "error": str(exc)}
+    report(
+        {
+            "iteration": result.iterations,
+            "iterations": settings.iterations,
+            "best_cost": result.cost["total"],
+            "attempt": len(result.attempts),
+            "attempts": settings.max_attempts,
+        },
+        final=True,
+    )
+    return {"status": "succeeded", "result": plan_result_json(result, request)}
+
+
+def _run_benchmark(payload: dict[str, Any], report: _Reporter) -> dict[str, Any]:
+    arguments = {k: v for k, v in payload.items() if k not in ("cells", "work")}
+
+    def progress(done: int, total: int, info: CellProgress) -> bool:
+        return report(
+            {
+                "iteration": info.iteration,
+                "iterations": info.iterations,
+                "cells_done": done,
+                "cells": total,
+            }
+        )
+
+    result = run_suite(progress=progress, **arguments)
+    return {"status": "succeeded", "result": benchmark_result_json(result)}
