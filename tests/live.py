@@ -1,0 +1,70 @@
+"""A real uvicorn server for the integration tests, or an existing one via PLANNER_BASE_URL."""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import httpx
+
+
+def free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return int(probe.getsockname()[1])
+
+
+class LiveServer:
+    """``python -m service`` on 127.0.0.1 and a random free port, restartable on its database."""
+
+    def __init__(self, db: Path | None, base_url: str | None = None, **env: str) -> None:
+        self.db = db
+        self.external = base_url is not None
+        self.port = free_port()
+        self.base_url = base_url or f"http://127.0.0.1:{self.port}"
+        self.env = {**os.environ, "PLANNER_WORKERS": "2", "PLANNER_LOG_LEVEL": "warning", **env}
+        self.process: subprocess.Popen[bytes] | None = None
+
+    def start(self) -> None:
+        if self.external:
+            self.wait_healthy()
+            return
+        command = [sys.executable, "-m", "service", "--port", str(self.port), "--db", str(self.db)]
+        self.process = subprocess.Popen(command, env=self.env, start_new_session=True)
+        self.wait_healthy()
+
+    def wait_healthy(self, timeout: float = 60.0) -> float:
+        """Seconds until /readyz answered 200."""
+        started = time.monotonic()
+        while time.monotonic() - started < timeout:
+            if self.process is not None and self.process.poll() is not None:
+                raise RuntimeError(f"server exited with {self.process.returncode}")
+            try:
+                if httpx.get(self.base_url + "/readyz", timeout=2).status_code == 200:
+                    return time.monotonic() - started
+            except httpx.HTTPError:
+                pass
+            time.sleep(0.1)
+        raise TimeoutError(f"{self.base_url} not ready after {timeout} s")
+
+    def stop(self, sig: int = signal.SIGTERM) -> None:
+        if self.process is None:
+            return
+        if sig == signal.SIGKILL:
+            os.killpg(self.process.pid, signal.SIGKILL)  # the server and its pool
+        else:
+            self.process.send_signal(sig)
+        try:
+            self.process.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            os.killpg(self.process.pid, signal.SIGKILL)
+            self.process.wait()
+        self.process = None
+
+    def client(self, **kwargs: object) -> httpx.Client:
+        return httpx.Client(base_url=self.base_url, timeout=60, **kwargs)  # type: ignore[arg-type]

@@ -1,0 +1,134 @@
+"""Integration tests against a real uvicorn process (or PLANNER_BASE_URL, e.g. a container)."""
+
+from __future__ import annotations
+
+import signal
+import sqlite3
+import time
+
+import httpx
+import pytest
+
+from tests.live import LiveServer
+
+pytestmark = pytest.mark.integration
+
+CASES = {
+    "I": ({"x": 5, "y": 5}, {"x": 155, "y": 155}),
+    "II": ({"x": 155, "y": 5}, {"x": 5, "y": 155}),
+}
+LONG = {
+    "map": {"builtin": "paper_fig3"},
+    "start": {"x": 5, "y": 5},
+    "goal": {"x": 155, "y": 155},
+    "optimizer": {"seed": 1, "iterations": 50_000, "swarm_size": 10},
+    "curve": {"search_samples": 64},
+    "search": {"max_attempts": 1},
+}
+
+
+def _plan(client: httpx.Client, case: str, seed: int = 1) -> str:
+    start, goal = CASES[case]
+    body = {
+        "map": {"builtin": "paper_fig3"},
+        "start": start,
+        "goal": goal,
+        "optimizer": {"seed": seed},
+    }
+    response = client.post("/v1/plans", json=body)
+    assert response.status_code == 202, response.text
+    return str(response.headers["location"])
+
+
+def _finish(client: httpx.Client, location: str, timeout: float = 120) -> dict:  # type: ignore[type-arg]
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        job = client.get(location, params={"wait": 20}).json()
+        if job["status"] in ("succeeded", "failed", "cancelled"):
+            return job  # type: ignore[no-any-return]
+    raise TimeoutError(location)
+
+
+def _until_running(client: httpx.Client, location: str) -> dict:  # type: ignore[type-arg]
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        job = client.get(location).json()
+        if job["status"] == "running" and job["progress"]["iteration"] > 0:
+            return job  # type: ignore[no-any-return]
+        time.sleep(0.05)
+    raise TimeoutError(location)
+
+
+@pytest.mark.parametrize("case", ["I", "II"])
+def test_plans_both_paper_cases(live_server: LiveServer, case: str) -> None:
+    with live_server.client() as client:
+        job = _finish(client, _plan(client, case))
+    assert job["status"] == "succeeded"
+    result = job["result"]
+    assert result["feasible"] and result["seed"] == 1
+    assert result["control_points"][0] == [CASES[case][0]["x"], CASES[case][0]["y"]]
+    assert len(result["path"]["t"]) == len(result["curvature"])
+
+
+def test_cancel_a_running_plan(live_server: LiveServer) -> None:
+    with live_server.client() as client:
+        location = client.post("/v1/plans", json=LONG).headers["location"]
+        _until_running(client, location)
+        assert client.delete(location).status_code == 202
+        job = _finish(client, location)
+    assert job["status"] == "cancelled"
+
+
+def test_operations_endpoints(live_server: LiveServer) -> None:
+    with live_server.client() as client:
+        assert client.get("/healthz").json() == {"status": "ok", "checks": {}}
+        assert client.get("/readyz").status_code == 200
+        assert "pathplan_queue_depth" in client.get("/metrics").text
+        problem = client.get("/v1/plans/" + "f" * 32)
+        assert problem.status_code == 404
+        assert problem.headers["content-type"].startswith("application/problem+json")
+
+
+def _local(live_server: LiveServer) -> None:
+    if live_server.external:
+        pytest.skip("needs a server this test started (PLANNER_BASE_URL is set)")
+
+
+def _worker_pid(live_server: LiveServer, job_id: str) -> int:
+    with sqlite3.connect(str(live_server.db)) as db:
+        row = db.execute("SELECT worker_pid FROM jobs WHERE id = ?", (job_id,)).fetchone()
+    assert row is not None and row[0], "the running job has no worker pid"
+    return int(row[0])
+
+
+def test_killed_worker_fails_its_job_only(live_server: LiveServer) -> None:
+    _local(live_server)
+    import os
+
+    with live_server.client() as client:
+        location = client.post("/v1/plans", json=LONG).headers["location"]
+        job = _until_running(client, location)
+        os.kill(_worker_pid(live_server, job["id"]), signal.SIGKILL)
+        failed = _finish(client, location)
+        assert failed["status"] == "failed"
+        assert "died" in failed["error"]["reason"] and "SIGKILL" in failed["error"]["reason"]
+        after = _finish(client, _plan(client, "I", seed=5))
+        assert after["status"] == "succeeded"
+        assert client.get("/readyz").status_code == 200
+
+
+def test_results_survive_a_restart_and_interrupted_jobs_rerun(live_server: LiveServer) -> None:
+    _local(live_server)
+    with live_server.client() as client:
+        done = _finish(client, _plan(client, "II", seed=3))
+        interrupted = client.post(
+            "/v1/plans", json={**LONG, "optimizer": {**LONG["optimizer"], "iterations": 3000}}
+        ).headers["location"]
+        _until_running(client, interrupted)
+    live_server.stop(signal.SIGKILL)
+    live_server.start()
+    with live_server.client() as client:
+        again = client.get(done["id"].join(["/v1/plans/", ""])).json()
+        assert again["status"] == "succeeded" and again["result"] == done["result"]
+        rerun = _finish(client, interrupted)
+        assert rerun["status"] == "succeeded" and rerun["attempts"] >= 2
