@@ -25,9 +25,9 @@ Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 
 
 class Strict(BaseModel):
-    """Base: unknown fields are rejected, NaN and infinity too."""
+    """Base: unknown fields, NaN, infinity and wrong JSON types (no coercion) are rejected."""
 
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=True)
 
 
 class Point(Strict):
@@ -186,6 +186,7 @@ class PlanRequest(Strict):
     model_config = ConfigDict(
         extra="forbid",
         allow_inf_nan=False,
+        strict=True,
         json_schema_extra={"examples": [PAPER_CASE_I, PAPER_CASE_II]},
     )
 
@@ -209,6 +210,7 @@ class BenchmarkRequest(Strict):
     model_config = ConfigDict(
         extra="forbid",
         allow_inf_nan=False,
+        strict=True,
         json_schema_extra={
             "examples": [
                 {"algorithms": ["improved_pso", "pso_ldiw"], "functions": ["sphere"], "seed": 1},
