@@ -26,7 +26,8 @@ Validator = Callable[[Any, Settings], tuple[dict[str, Any], BaseModel]]
 JobId = Annotated[str, Path(pattern=r"^[0-9a-f]{32}$", description="job id")]
 
 
-def _problem(status: int, description: str) -> dict[str, Any]:
+def problem_doc(status: int, description: str) -> dict[str, Any]:
+    """OpenAPI documentation of a problem+json response."""
     return {"model": Problem, "description": description, "content": {PROBLEM_JSON: {}}}
 
 
@@ -64,8 +65,8 @@ def build_router(
     router = APIRouter(prefix=path, tags=[f"{noun}s"], dependencies=[Depends(require_api_key)])
     title = noun.capitalize()
     errors = {
-        401: _problem(401, "missing or wrong API key"),
-        404: _problem(404, "no such job"),
+        401: problem_doc(401, "missing or wrong API key"),
+        404: problem_doc(404, "no such job"),
     }
 
     def location(job_id: str) -> str:
@@ -146,12 +147,12 @@ def build_router(
         responses={
             200: {"model": validated_model, "description": "validate_only: the checked request"},
             202: {"description": "queued; the Location header names the job"},
-            400: _problem(400, "invalid JSON"),
-            **errors,
-            413: _problem(413, "over a size limit"),
-            415: _problem(415, "the body is not JSON"),
-            422: _problem(422, "invalid request; invalid_params names the fields"),
-            503: _problem(503, "queue full or shutting down; see Retry-After"),
+            400: problem_doc(400, "invalid JSON"),
+            401: errors[401],
+            413: problem_doc(413, "over a size limit"),
+            415: problem_doc(415, "the body is not JSON"),
+            422: problem_doc(422, "invalid request; invalid_params names the fields"),
+            503: problem_doc(503, "queue full or shutting down; see Retry-After"),
         },
     )
 
@@ -182,7 +183,7 @@ def build_router(
         response_model=JobList,
         operation_id=f"list{title}s",
         summary=f"List {noun} jobs, newest first",
-        responses={401: errors[401], 422: _problem(422, "bad query")},
+        responses={401: errors[401], 422: problem_doc(422, "bad query")},
     )
 
     async def get(
@@ -205,7 +206,7 @@ def build_router(
         response_model=job_model,
         operation_id=f"get{title}",
         summary=f"Read a {noun} job (and its result once it has succeeded)",
-        responses={**errors, 422: _problem(422, "bad job id or wait")},
+        responses={**errors, 422: problem_doc(422, "bad job id or wait")},
     )
 
     async def cancel(job_id: JobId, store: StoreDep, manager: ManagerDep) -> Response:
@@ -228,8 +229,8 @@ def build_router(
         responses={
             202: {"description": "cancelled, or asked to stop at its next iteration"},
             **errors,
-            409: _problem(409, "the job has already ended"),
-            422: _problem(422, "bad job id"),
+            409: problem_doc(409, "the job has already ended"),
+            422: problem_doc(422, "bad job id"),
         },
     )
 
@@ -269,7 +270,7 @@ def build_router(
         responses={
             200: {"content": {"text/event-stream": {}}, "description": "progress events"},
             **errors,
-            422: _problem(422, "bad job id"),
+            422: problem_doc(422, "bad job id"),
         },
     )
     return router

@@ -10,8 +10,17 @@ from planner_core.optimize import ALGORITHMS, COMMON_DEFAULTS
 from service.deps import ManagerDep, StoreDep, require_api_key
 from service.metrics import render
 from service.models import AlgorithmInfo, Health, MapInfo
+from service.routes.jobs import problem_doc
 
-catalogue = APIRouter(prefix="/v1", tags=["catalogue"], dependencies=[Depends(require_api_key)])
+catalogue = APIRouter(
+    prefix="/v1",
+    tags=["catalogue"],
+    dependencies=[Depends(require_api_key)],
+    responses={
+        401: problem_doc(401, "missing or wrong API key"),
+        422: problem_doc(422, "invalid request"),
+    },
+)
 operations = APIRouter(tags=["operations"])
 
 
