@@ -1,4 +1,8 @@
-"""The ``pathplan`` command line: ``pathplan bench`` runs the Table II benchmark suite."""
+"""The ``pathplan`` command line.
+
+``pathplan bench`` runs the Table II benchmark suite; ``pathplan plan`` plans one path on a
+built-in map (optionally plotting it next to the cubic-segments method).
+"""
 
 from __future__ import annotations
 
@@ -8,9 +12,11 @@ import sys
 import time
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from planner_core.benchmarks import FUNCTIONS
 from planner_core.optimize import ALGORITHMS
@@ -150,6 +156,39 @@ def bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def plan_command(args: argparse.Namespace) -> int:
+    """Plan one of a built-in map's cases and print a summary (and a plot)."""
+    from planner_core.grid_map import BUILTIN_MAPS
+    from planner_core.planner import PlanSettings, plan
+
+    builtin = BUILTIN_MAPS[args.map]
+    start, goal = builtin.cases[args.case]
+    settings = PlanSettings.paper(seed=args.seed) if args.paper else PlanSettings(seed=args.seed)
+    results = [plan(builtin.grid, start, goal, settings)]
+    labels = ["Bezier + improved PSO" + (" (paper method)" if args.paper else "")]
+    if args.compare:
+        results.append(plan(builtin.grid, start, goal, replace(settings, method="cubic_segments")))
+        labels.append("cubic segments + MDPSO")
+    for label, result in zip(labels, results, strict=True):
+        cost = result.cost
+        print(
+            f"{label}: {result.status}, J {cost['total']:.1f}, length {cost['length']:.1f}, "
+            f"max|k| {cost['max_curvature']:.4f}, "
+            f"max|dk/dt| {cost['max_curvature_derivative']:.4f}, "
+            f"clearance {result.min_clearance:.2f}, {result.elapsed_s * 1e3:.0f} ms, "
+            f"seed {result.seed}"
+        )
+        if result.joint_curvature_jumps is not None:
+            print(f"  curvature jumps at the joints: {np.round(result.joint_curvature_jumps, 4)}")
+    if args.plot:
+        from service.plots import plot_plans
+
+        title = f"{args.map} case {args.case}: {start} -> {goal}, seed {args.seed}"
+        plot_plans(builtin.grid, results, labels, args.plot, title)
+        print(f"plot: {args.plot}")
+    return 0 if all(r.feasible for r in results) else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="pathplan", description=__doc__)
     commands = parser.add_subparsers(dest="command", required=True)
@@ -167,6 +206,14 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--json", default="bench-results.json", help="write results here ('' to skip)")
     b.add_argument("--plot", default="bench-curves.png", help="write Figs. 5-8 here ('' to skip)")
     b.set_defaults(handler=bench)
+    p = commands.add_parser("plan", help="plan a built-in map's case")
+    p.add_argument("--map", default="paper_fig3", choices=["paper_fig3"])
+    p.add_argument("--case", default="I", choices=["I", "II"])
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--paper", action="store_true", help="the paper's exact method")
+    p.add_argument("--compare", action="store_true", help="also plan with cubic segments")
+    p.add_argument("--plot", default="", help="write a PNG/SVG of the path and its curvature")
+    p.set_defaults(handler=plan_command)
     return parser
 
 

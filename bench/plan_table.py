@@ -1,0 +1,63 @@
+"""The paper's two cases over seeds 1..20: Bezier + improved PSO against cubic segments + MDPSO.
+
+Prints a Markdown table of median (min-max) cost J, length, max |kappa|, max |d kappa / dt|,
+the largest curvature jump at a joint, the feasible count and the median wall time.
+Run: python bench/plan_table.py [--paper]   (--paper: the paper's exact method, no extras)
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+from dataclasses import replace
+
+import numpy as np
+
+from planner_core.grid_map import BUILTIN_MAPS
+from planner_core.planner import PlanSettings, plan
+
+
+def cell(values: list[float], digits: str) -> str:
+    return f"{statistics.median(values):{digits}} ({min(values):{digits}}-{max(values):{digits}})"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--paper", action="store_true", help="the paper's exact method")
+    parser.add_argument("--seeds", type=int, default=20)
+    args = parser.parse_args()
+    builtin = BUILTIN_MAPS["paper_fig3"]
+    base = PlanSettings.paper() if args.paper else PlanSettings()
+    methods = {
+        "Bezier + improved PSO": base,
+        "cubic segments + MDPSO": replace(base, method="cubic_segments"),
+    }
+    print(
+        "| case | method | feasible | J | length | max abs kappa | max abs dkappa/dt "
+        "| max joint jump | median time |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|")
+    for case, (start, goal) in builtin.cases.items():
+        for label, settings in methods.items():
+            rows = [
+                plan(builtin.grid, start, goal, replace(settings, seed=s))
+                for s in range(1, args.seeds + 1)
+            ]
+            jumps = [
+                float(np.max(r.joint_curvature_jumps))
+                for r in rows
+                if r.joint_curvature_jumps is not None
+            ]
+            print(
+                f"| {case} | {label} | {sum(r.feasible for r in rows)}/{len(rows)} "
+                f"| {cell([r.cost['total'] for r in rows], '.0f')} "
+                f"| {cell([r.cost['length'] for r in rows], '.1f')} "
+                f"| {cell([r.cost['max_curvature'] for r in rows], '.4f')} "
+                f"| {cell([r.cost['max_curvature_derivative'] for r in rows], '.3f')} "
+                f"| {cell(jumps, '.4f') if jumps else '0 (continuous)'} "
+                f"| {statistics.median(r.elapsed_s for r in rows) * 1e3:.0f} ms |"
+            )
+
+
+if __name__ == "__main__":
+    main()
