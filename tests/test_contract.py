@@ -2,11 +2,13 @@
 
 No 5xx, every response matches the status codes, headers and schemas the document declares,
 and requests that break the schema are refused. The server gets small work limits so that
-generated requests stay quick.
+generated requests stay quick. Examples are derandomised (the same in every run) unless
+``PLANNER_FUZZ_RANDOM=1``; ``PLANNER_FUZZ_EXAMPLES`` raises the count for a longer hunt.
 """
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -38,7 +40,12 @@ def fuzz_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer
 
 
 @schema.parametrize()
-@settings(max_examples=30, deadline=None, suppress_health_check=list(HealthCheck))
+@settings(
+    max_examples=int(os.environ.get("PLANNER_FUZZ_EXAMPLES", "30")),
+    deadline=None,
+    suppress_health_check=list(HealthCheck),
+    derandomize=os.environ.get("PLANNER_FUZZ_RANDOM") != "1",
+)
 def test_operation_honours_its_contract(case, fuzz_server: LiveServer) -> None:  # type: ignore[no-untyped-def]
     # Requests the schema allows may still be refused on meaning (a start inside an obstacle,
     # an unknown algorithm option), so "schema-valid means accepted" is not asked for.

@@ -159,7 +159,7 @@ def build_router(
     async def listing(
         store: StoreDep,
         limit: Annotated[int, Query(ge=1, le=100)] = 20,
-        offset: Annotated[int, Query(ge=0)] = 0,
+        offset: Annotated[int, Query(ge=0, le=1_000_000_000)] = 0,
         status: Annotated[
             str | None, Query(pattern="^(queued|running|succeeded|failed|cancelled)$")
         ] = None,
