@@ -178,6 +178,14 @@ class _Delayed(_Stateless):
         swarm.state.update(pbest_history=pbest, gbest_history=gbest)
         swarm.state["evolutionary_state"] = np.zeros(repetitions, dtype=np.int64)
 
+    @staticmethod
+    def evolutionary_state(swarm: Swarm) -> tuple[FloatArray, NDArray[np.int64]]:
+        """E_f (Eq. 18) and the state it selects, 1 convergence .. 4 jumping-out (recorded)."""
+        factor = evolutionary_factor(swarm.position, swarm.gbest_index)
+        state = _state_from_factor(factor)
+        swarm.state["evolutionary_state"] = state
+        return factor, state
+
     def record(self, swarm: Swarm, k: int) -> None:
         swarm.state["pbest_history"][k + 1] = swarm.pbest_position
         swarm.state["gbest_history"][k + 1] = swarm.gbest_position
@@ -208,9 +216,7 @@ class SwitchingDelayedPSO(_Delayed):
     def velocity(
         self, swarm: Swarm, options: dict[str, Any], k: int, kmax: int, random: FloatArray
     ) -> FloatArray:
-        factor = evolutionary_factor(swarm.position, swarm.gbest_index)
-        state = _state_from_factor(factor)
-        swarm.state["evolutionary_state"] = state
+        factor, state = self.evolutionary_state(swarm)
         table = np.asarray(options["state_coefficients"], dtype=np.float64)
         c1 = _per_repetition(table[state - 1, 0])
         c2 = _per_repetition(table[state - 1, 1])
@@ -238,9 +244,7 @@ class MultimodalDelayedPSO(_Delayed):
     def velocity(
         self, swarm: Swarm, options: dict[str, Any], k: int, kmax: int, random: FloatArray
     ) -> FloatArray:
-        factor = evolutionary_factor(swarm.position, swarm.gbest_index)
-        state = _state_from_factor(factor)
-        swarm.state["evolutionary_state"] = state
+        factor, state = self.evolutionary_state(swarm)
         w = linear_schedule(options["w_start"], options["w_end"], k, kmax)
         c1 = linear_schedule(options["c1_start"], options["c1_end"], k, kmax)
         c2 = linear_schedule(options["c2_start"], options["c2_end"], k, kmax)
