@@ -8,6 +8,10 @@
   the reason, the others are re-queued, and a new pool is built.
 * A job over the time limit stops itself at its next iteration; one that does not answer
   within a grace period is killed, and fails with the time limit as its reason.
+* With ``PLANNER_DASK_SCHEDULER`` the executor is a Dask cluster's instead. Progress and
+  cancellation then travel through the scheduler (:mod:`service.channels`) and the manager
+  relays progress into the store; a killed Dask worker makes the scheduler re-run the job on
+  another worker (and fail it with ``KilledWorker`` after repeated deaths).
 """
 
 from __future__ import annotations
@@ -15,6 +19,7 @@ from __future__ import annotations
 import asyncio
 import collections
 import contextlib
+import json
 import logging
 import multiprocessing
 import os
@@ -25,6 +30,7 @@ from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from typing import Any
 
+from service.channels import DASK, LOCAL, cancel_name, progress_name
 from service.settings import Settings
 from service.store import TERMINAL, JobRecord, JobStore
 from service.worker import run_job
@@ -88,12 +94,25 @@ class JobManager:
         self._tasks: list[asyncio.Task[None]] = []
         self._loop: asyncio.AbstractEventLoop | None = None
         self._recovering = False
+        self._dask: Any = None
+
+    @property
+    def channel(self) -> str:
+        """How workers report: through the job store, or through the Dask scheduler."""
+        return DASK if self.settings.dask_scheduler else LOCAL
 
     # -- lifecycle ------------------------------------------------------------------------
 
     def _new_pool(self) -> Executor:
         if self._external_executor is not None:
             return self._external_executor
+        if self.settings.dask_scheduler:
+            from distributed import Client
+
+            if self._dask is None:
+                self._dask = Client(self.settings.dask_scheduler, set_as_default=False, timeout=30)
+            executor: Executor = self._dask.get_executor(pure=False)
+            return executor
         pool = ProcessPoolExecutor(
             max_workers=self.settings.workers, mp_context=multiprocessing.get_context("spawn")
         )
@@ -112,6 +131,8 @@ class JobManager:
             asyncio.create_task(self._watchdog_forever(), name="watchdog"),
             asyncio.create_task(self._janitor_forever(), name="janitor"),
         ]
+        if self._dask is not None:
+            self._tasks.append(asyncio.create_task(self._relay_forever(), name="relay"))
         self._wake.set()
 
     async def stop(self) -> None:
@@ -128,7 +149,10 @@ class JobManager:
         for job_id in list(self._running):
             self.store.requeue(job_id)
         self._running.clear()
-        if self._pool is not None and self._external_executor is None:
+        if self._dask is not None:
+            self._dask.close()
+            self._dask = None
+        elif self._pool is not None and self._external_executor is None:
             _shutdown_pool(self._pool)
         self._pool = None
 
@@ -163,6 +187,10 @@ class JobManager:
     def cancel(self, job_id: str) -> None:
         """Cancel a queued job now, or ask a running one to stop at its next iteration."""
         self.store.request_cancel(job_id)
+        if self._dask is not None and job_id in self._running:
+            from distributed import Event
+
+            Event(cancel_name(job_id), client=self._dask).set()
         if job_id in self._queue:
             self._queue.remove(job_id)
             if self.store.finish(job_id, "cancelled", error="cancelled on request"):
@@ -178,6 +206,8 @@ class JobManager:
             await asyncio.wait_for(event.wait(), timeout)
 
     def healthy(self) -> bool:
+        if self._dask is not None:
+            return self.accepting and self._dask.status == "running"
         pool = self._pool
         broken = bool(getattr(pool, "_broken", False))
         return self.accepting and pool is not None and not broken
@@ -215,6 +245,8 @@ class JobManager:
                 self.store.finish(job_id, "failed", error=f"worker crashed {MAX_RUNS} times")
                 self._terminal(job_id)
                 continue
+            if self._dask is not None:
+                self._publish_empty_progress(job_id)
             try:
                 future = self._pool.submit(
                     run_job,
@@ -223,6 +255,7 @@ class JobManager:
                     record.request,
                     self.store.path,
                     self.settings.job_timeout_s,
+                    self.channel,
                 )
             except (BrokenProcessPool, RuntimeError):
                 self.store.requeue(job_id)
@@ -248,6 +281,11 @@ class JobManager:
             log.exception("job %s raised", job_id)
             outcome = {"status": "failed", "error": f"{type(exc).__name__}: {exc}"}
         del self._running[job_id]
+        if self._dask is not None:
+            last = self._read_progress(job_id)
+            if last and "pid" not in last:
+                self.store.set_progress(job_id, last)
+            self._forget(job_id)
         duration = time.monotonic() - running.started
         status = outcome["status"]
         self.store.finish(job_id, status, outcome.get("result"), outcome.get("error"))
@@ -309,12 +347,58 @@ class JobManager:
             for running in list(self._running.values()):
                 if running.killed_for_timeout or now - running.started <= limit:
                     continue
+                if self._dask is not None:
+                    self._abandon(running)
+                    continue
                 pid = self.store.worker_pid(running.job_id)
                 running.killed_for_timeout = True
                 if pid is not None:
                     log.warning("killing worker %s of overdue job %s", pid, running.job_id)
                     with contextlib.suppress(ProcessLookupError):
                         os.kill(pid, signal.SIGKILL)
+
+    def _abandon(self, running: _Running) -> None:
+        """Dask: a task past the limit cannot be killed from here; fail the job and move on."""
+        from distributed import Event
+
+        Event(cancel_name(running.job_id), client=self._dask).set()
+        del self._running[running.job_id]
+        reason = f"job time limit of {self.settings.job_timeout_s:g} s exceeded"
+        if self.store.finish(running.job_id, "failed", error=reason):
+            self._terminal(running.job_id)
+        self._notify()
+
+    async def _relay_forever(self) -> None:
+        """Dask: copy each running job's progress from the scheduler into the store."""
+        while True:
+            await asyncio.sleep(0.2)
+            for job_id in list(self._running):
+                progress = await asyncio.to_thread(self._read_progress, job_id)
+                if progress and "pid" not in progress:
+                    self.store.set_progress(job_id, progress)
+
+    def _publish_empty_progress(self, job_id: str) -> None:
+        """Dask: create the job's progress variable, so reading it never waits."""
+        from distributed import Variable
+
+        Variable(progress_name(job_id), client=self._dask).set("{}")
+
+    def _forget(self, job_id: str) -> None:
+        """Dask: drop a finished job's progress variable from the scheduler."""
+        from distributed import Variable
+
+        with contextlib.suppress(Exception):
+            Variable(progress_name(job_id), client=self._dask).delete()
+
+    def _read_progress(self, job_id: str) -> dict[str, Any] | None:
+        from distributed import Variable
+
+        try:
+            raw = Variable(progress_name(job_id), client=self._dask).get(timeout=0)
+        except Exception:  # not set yet, or the scheduler is briefly unreachable
+            return None
+        value: dict[str, Any] = json.loads(raw)
+        return value
 
     async def _janitor_forever(self) -> None:
         while True:

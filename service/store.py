@@ -265,6 +265,14 @@ class JobStore:
         with self._transaction() as db:
             db.execute("UPDATE jobs SET cancel_requested = 1 WHERE id = ?", (job_id,))
 
+    def set_progress(self, job_id: str, progress: dict[str, Any]) -> None:
+        """Progress relayed by the manager (for workers that cannot reach the database)."""
+        with self._transaction() as db:
+            db.execute(
+                "UPDATE jobs SET progress = ? WHERE id = ? AND status = 'running'",
+                (json.dumps(progress), job_id),
+            )
+
     def worker_pid(self, job_id: str) -> int | None:
         with self._lock:
             row = self._db.execute("SELECT worker_pid FROM jobs WHERE id = ?", (job_id,)).fetchone()

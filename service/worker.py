@@ -13,10 +13,17 @@ from dataclasses import replace
 from typing import Any
 
 from planner_core.planner import NoPathError, PlanningError, PlanProgress, plan
-from planner_core.suite import CellProgress, run_suite
+from planner_core.suite import (
+    CellProgress,
+    CellResult,
+    SuiteResult,
+    run_cell,
+    run_suite,
+    suite_cells,
+)
+from service.channels import DASK, LOCAL, Channel, open_channel
 from service.convert import benchmark_result_json, build_map, plan_result_json, plan_settings
 from service.models import PlanRequest
-from service.store import WorkerStore
 
 REPORT_EVERY_S = 0.1
 
@@ -24,7 +31,7 @@ REPORT_EVERY_S = 0.1
 class _Reporter:
     """Throttled progress writer that also answers "should I stop?"."""
 
-    def __init__(self, store: WorkerStore, deadline: float) -> None:
+    def __init__(self, store: Channel, deadline: float) -> None:
         self.store = store
         self.deadline = deadline
         self.last = 0.0
@@ -43,19 +50,27 @@ class _Reporter:
 
 
 def run_job(
-    job_id: str, kind: str, payload: dict[str, Any], db_path: str, timeout_s: float
+    job_id: str,
+    kind: str,
+    payload: dict[str, Any],
+    db_path: str,
+    timeout_s: float,
+    channel: str = LOCAL,
 ) -> dict[str, Any]:
     """Run one job; returns ``{"status": ..., "result" | "error": ...}`` for the manager.
 
     ``payload`` is what the API validated: for a plan ``{"request", "max_cells",
-    "max_control_points"}``, for a benchmark the normalised suite arguments.
+    "max_control_points"}``, for a benchmark the normalised suite arguments. ``channel``
+    says how progress and cancellation travel (:mod:`service.channels`).
     """
-    store = WorkerStore(db_path, job_id)
+    store = open_channel(channel, db_path, job_id)
     try:
         store.started(os.getpid())
         reporter = _Reporter(store, time.monotonic() + timeout_s)
         if kind == "plan":
             outcome = _run_plan(payload, reporter)
+        elif channel == DASK:
+            outcome = _run_benchmark_on_cluster(payload, reporter)
         else:
             outcome = _run_benchmark(payload, reporter)
         if reporter.timed_out:
@@ -116,3 +131,41 @@ def _run_benchmark(payload: dict[str, Any], report: _Reporter) -> dict[str, Any]
 
     result = run_suite(progress=progress, **arguments)
     return {"status": "succeeded", "result": benchmark_result_json(result)}
+
+
+def _run_benchmark_on_cluster(payload: dict[str, Any], report: _Reporter) -> dict[str, Any]:
+    """The suite's cells as separate Dask tasks, so more workers finish a benchmark sooner."""
+    from distributed import as_completed, worker_client
+
+    arguments = {k: v for k, v in payload.items() if k not in ("cells", "work")}
+    specs = suite_cells(**arguments)
+    started = time.monotonic()
+    results: list[CellResult] = []
+    status = "succeeded"
+    with worker_client(separate_thread=True) as client:
+        futures = client.map(run_cell, specs, pure=False)
+        for future in as_completed(futures):
+            results.append(future.result())
+            progress = {
+                "iteration": 0,
+                "iterations": 0,
+                "cells_done": len(results),
+                "cells": len(specs),
+            }
+            if report(progress, final=len(results) == len(specs)):
+                client.cancel(futures)
+                status = "stopped"
+                break
+    order = {(s.algorithm, s.function): i for i, s in enumerate(specs)}
+    results.sort(key=lambda cell: order[(cell.algorithm, cell.function)])
+    suite = SuiteResult(
+        results,
+        arguments["swarm_size"],
+        arguments["dimension"],
+        arguments["iterations"],
+        arguments["repetitions"],
+        arguments["seed"],
+        time.monotonic() - started,
+        status,
+    )
+    return {"status": "succeeded", "result": benchmark_result_json(suite)}
