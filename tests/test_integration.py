@@ -108,10 +108,16 @@ def test_killed_worker_fails_its_job_only(live_server: LiveServer) -> None:
     with live_server.client() as client:
         location = client.post("/v1/plans", json=LONG).headers["location"]
         job = _until_running(client, location)
+        bystander = client.post(
+            "/v1/plans", json={**LONG, "optimizer": {**LONG["optimizer"], "iterations": 2000}}
+        ).headers["location"]
+        _until_running(client, bystander)  # both workers busy: the pool break hits both jobs
         os.kill(_worker_pid(live_server, job["id"]), signal.SIGKILL)
         failed = _finish(client, location)
         assert failed["status"] == "failed"
         assert "died" in failed["error"]["reason"] and "SIGKILL" in failed["error"]["reason"]
+        survivor = _finish(client, bystander)
+        assert survivor["status"] == "succeeded" and survivor["attempts"] == 2  # re-queued
         after = _finish(client, _plan(client, "I", seed=5))
         assert after["status"] == "succeeded"
         assert client.get("/readyz").status_code == 200

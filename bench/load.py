@@ -1,0 +1,98 @@
+"""Load a local server with N concurrent httpx clients for a bounded time.
+
+Starts ``python -m service`` on 127.0.0.1 (or uses --base-url), then each client loops:
+POST a plan, long-poll it to its end, repeat; 503 answers are counted and honoured
+(Retry-After). Prints throughput, p50/p95 latency from submit to result, and every status
+code seen. Run: python bench/load.py --clients 16 --seconds 60
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import tempfile
+import threading
+import time
+from collections import Counter
+from pathlib import Path
+
+import httpx
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from tests.live import LiveServer
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--clients", type=int, default=16)
+    parser.add_argument("--seconds", type=float, default=60.0)
+    parser.add_argument("--iterations", type=int, default=100, help="plan iterations (paper: 100)")
+    parser.add_argument("--max-queued", default="64")
+    parser.add_argument("--base-url")
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        server = LiveServer(
+            Path(tmp) / "jobs.sqlite3", args.base_url, PLANNER_MAX_QUEUED=args.max_queued
+        )
+        server.start()
+        codes: Counter[int] = Counter()
+        latencies: list[float] = []
+        outcomes: Counter[str] = Counter()
+        lock = threading.Lock()
+        stop_at = time.monotonic() + args.seconds
+
+        def loop(index: int) -> None:
+            with httpx.Client(base_url=server.base_url, timeout=120) as client:
+                n = 0
+                while time.monotonic() < stop_at:
+                    n += 1
+                    body = {
+                        "map": {"builtin": "paper_fig3"},
+                        "start": {"x": 5, "y": 5},
+                        "goal": {"x": 155, "y": 155},
+                        "optimizer": {"seed": index * 100000 + n, "iterations": args.iterations},
+                    }
+                    started = time.monotonic()
+                    response = client.post("/v1/plans", json=body)
+                    with lock:
+                        codes[response.status_code] += 1
+                    if response.status_code == 503:
+                        time.sleep(float(response.headers.get("retry-after", "1")))
+                        continue
+                    location = response.headers["location"]
+                    while True:
+                        job = client.get(location, params={"wait": 30})
+                        with lock:
+                            codes[job.status_code] += 1
+                        status = job.json()["status"]
+                        if status in ("succeeded", "failed", "cancelled"):
+                            break
+                    with lock:
+                        latencies.append(time.monotonic() - started)
+                        outcomes[status] += 1
+
+        threads = [threading.Thread(target=loop, args=(i,)) for i in range(args.clients)]
+        began = time.monotonic()
+        for thread in threads:
+            thread.start()
+        for thread in threads:
+            thread.join()
+        wall = time.monotonic() - began
+        with httpx.Client(base_url=server.base_url) as client:
+            total = client.get("/v1/plans", params={"limit": 1}).json()["total"]
+        server.stop()
+    latencies.sort()
+    p95 = latencies[max(0, int(0.95 * len(latencies)) - 1)]
+    print(f"{args.clients} clients for {wall:.1f} s, plans of {args.iterations} iterations")
+    print(
+        f"completed plans: {len(latencies)} ({len(latencies) / wall:.1f} per second); "
+        f"outcomes {dict(outcomes)}"
+    )
+    print(f"submit-to-result latency: p50 {statistics.median(latencies):.3f} s, p95 {p95:.3f} s")
+    print(f"status codes: {dict(sorted(codes.items()))}")
+    print(f"jobs stored: {total}; accepted POSTs: {codes[202]}; lost: {codes[202] - total}")
+
+
+if __name__ == "__main__":
+    main()
