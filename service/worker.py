@@ -1,8 +1,8 @@
 """What runs in a worker process: one plan or benchmark job, reporting progress to the store.
 
-Workers check for cancellation and for the job's time limit at every iteration (progress is
-written at most every ``REPORT_EVERY_S`` seconds), so a cancelled or overdue job stops at its
-next iteration.
+A worker checks the job's time limit at every iteration, and with every progress write (at
+most every ``REPORT_EVERY_S`` seconds) whether the job was cancelled, so an overdue job stops
+at its next iteration and a cancelled one within ``REPORT_EVERY_S`` of the request.
 """
 
 from __future__ import annotations
