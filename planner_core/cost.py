@@ -82,6 +82,7 @@ class PathCost:
         weights: CostWeights | None = None,
         clearance: float = 0.0,
         curvature_derivative: Literal["dt", "ds"] = "dt",
+        dtype: type[np.floating[Any]] = np.float64,
     ) -> None:
         if curvature_derivative not in ("dt", "ds"):
             raise ValueError(
@@ -94,11 +95,12 @@ class PathCost:
         self.curvature_derivative = curvature_derivative
         self.field = obstacle_field(grid, float(clearance))
         basis = BezierBasis.get(self.degree, self.samples)
-        self._matrix = basis.matrix
+        self.dtype = np.dtype(dtype)
+        self._matrix = basis.matrix.astype(self.dtype)
         step = 1.0 / (self.samples - 1)
         trapezoid = np.full(self.samples, step)
         trapezoid[[0, -1]] = 0.5 * step
-        self._trapezoid = trapezoid
+        self._trapezoid = trapezoid.astype(self.dtype)
         self._buffers: dict[int, dict[str, FloatArray]] = {}
 
     def _workspace(self, count: int) -> dict[str, FloatArray]:
@@ -108,11 +110,11 @@ class PathCost:
         if work is None:
             shape = (self.samples, count)
             work = {
-                name: np.empty(shape)
+                name: np.empty(shape, dtype=self.dtype)
                 for name in ("speed_sq", "speed", "cross", "power", "numerator", "scratch")
             }
-            work["x"] = np.empty((4 * self.samples, count))
-            work["y"] = np.empty((4 * self.samples, count))
+            work["x"] = np.empty((4 * self.samples, count), dtype=self.dtype)
+            work["y"] = np.empty((4 * self.samples, count), dtype=self.dtype)
             if len(self._buffers) > 8:
                 self._buffers.clear()
             self._buffers[count] = work
@@ -135,8 +137,8 @@ class PathCost:
         work = self._workspace(count)
         # One product per coordinate gives position and derivatives of every sample of every
         # particle, laid out (order, sample, particle) so each operand below is contiguous.
-        np.matmul(self._matrix, np.ascontiguousarray(flat[:, :, 0].T), out=work["x"])
-        np.matmul(self._matrix, np.ascontiguousarray(flat[:, :, 1].T), out=work["y"])
+        np.matmul(self._matrix, flat[:, :, 0].T.astype(self.dtype), out=work["x"])
+        np.matmul(self._matrix, flat[:, :, 1].T.astype(self.dtype), out=work["y"])
         xs = work["x"].reshape(4, self.samples, count)
         ys = work["y"].reshape(4, self.samples, count)
         x0, x1, x2, x3 = xs

@@ -34,6 +34,7 @@ __all__ = [
     "dense_sample_count",
     "obstacle_field",
     "segment_violations",
+    "segments_violations",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -69,7 +70,7 @@ class ObstacleField:
     region within ``margin`` of a blocked diagonal neighbour's corner. Outside the map counts
     as blocked. The answer is exact for ``0 <= margin < cell_size / 2``.
 
-    For speed a finer raster (up to 16 x 16 per cell) is classified once as all-good,
+    For speed a finer raster (about 16 x 16 per cell) is classified once as all-good,
     all-bad or mixed; a point costs one look-up there, and only points in mixed fine cells
     (those a region line or a corner circle crosses) take the exact 3 x 3 test.
     """
@@ -105,13 +106,26 @@ class ObstacleField:
                     core[..., ry, rx] = np.where(sides, _BAD, corner)
         table[1:-1, 1:-1] = np.where(grid.blocked[..., None, None], _BAD, core)
         self._table = table.reshape(-1)
-        self._factor = max(1, min(16, int(math.sqrt(_FINE_CELLS / (height * width)))))
+        self._factor = self._fine_factor(height * width)
         self._fine = self._classify_fine(table).reshape(-1)
         self._fine_width = width * self._factor
         self._fine_height = height * self._factor
         self._buffers: dict[
             tuple[int, ...], tuple[FloatArray, FloatArray, NDArray[np.intp], NDArray[np.intp]]
         ] = {}
+
+    def _fine_factor(self, cells: int) -> int:
+        """Fine cells per cell side: about 16, chosen so the margin lines fall on fine-cell
+        edges when possible (then only fine cells on corner arcs are mixed)."""
+        cap = max(1, min(40, int(math.sqrt(_FINE_CELLS / cells))))
+        preferred = min(cap, 16)
+        if self.margin == 0.0:
+            return preferred
+        for factor in [*range(preferred, cap + 1), *range(preferred - 1, 0, -1)]:
+            steps = self.margin * factor / self.grid.cell_size
+            if abs(steps - round(steps)) < 1e-9:
+                return factor
+        return preferred
 
     def _classify_fine(self, table: NDArray[np.int8]) -> NDArray[np.int8]:
         """Codes of the fine raster: _GOOD, _BAD, or _MIXED where the exact test is needed."""
@@ -162,8 +176,10 @@ class ObstacleField:
         u += self._factor - self.grid.origin[0] * scale
         np.multiply(y, scale, out=v)
         v += self._factor - self.grid.origin[1] * scale
-        np.clip(u, 0, self._fine_width - 1, out=u)
-        np.clip(v, 0, self._fine_height - 1, out=v)
+        np.maximum(u, 0.0, out=u)
+        np.minimum(u, self._fine_width - 1, out=u)
+        np.maximum(v, 0.0, out=v)
+        np.minimum(v, self._fine_height - 1, out=v)
         np.copyto(index, v, casting="unsafe")
         index *= self._fine_width
         np.copyto(column, u, casting="unsafe")
@@ -218,13 +234,12 @@ class ObstacleField:
 
 
 def _split_long_segments(
-    points: FloatArray, max_step: float
+    a: FloatArray, b: FloatArray, max_step: float
 ) -> tuple[FloatArray, FloatArray, NDArray[np.int64]]:
-    """Pieces ``(a, b)`` of a polyline's segments, none longer than ``max_step`` per axis.
+    """Pieces of segments ``a[i] -> b[i]``, none longer than ``max_step`` per axis.
 
     Also returns, for every piece, the index of the segment it belongs to.
     """
-    a, b = points[:-1], points[1:]
     length = np.max(np.abs(b - a), axis=-1)
     pieces = np.maximum(1, np.ceil(length / max_step)).astype(np.int64)
     owner = np.repeat(np.arange(a.shape[0]), pieces)
@@ -242,27 +257,42 @@ def segment_violations(
 ) -> tuple[NDArray[np.bool_], NDArray[np.int64]]:
     """Which segments of a polyline enter a blocked cell or leave the map.
 
+    See :func:`segments_violations`; this is it for ``points[:-1] -> points[1:]``.
+    """
+    xy = np.asarray(points, dtype=np.float64)
+    return segments_violations(grid, xy[:-1], xy[1:], shrink)
+
+
+def segments_violations(
+    grid: GridMap, starts: ArrayLike, ends: ArrayLike, shrink: float = 0.0
+) -> tuple[NDArray[np.bool_], NDArray[np.int64]]:
+    """Which segments ``starts[i] -> ends[i]`` enter a blocked cell or leave the map.
+
     A segment violates when it meets the open square of a blocked cell shrunk by ``shrink`` on
     every side, or when one of its points lies more than ``shrink`` outside the map. A negative
     ``shrink`` grows the squares and shrinks the map instead (a conservative test). Returns the
-    per-segment flag ``(M - 1,)`` and the first offending cell number per segment (-1 for
-    outside the map or no violation). Segments longer than half a cell are split internally,
-    so every piece meets at most the 2 x 2 cells of its bounding box.
+    per-segment flag and the first offending cell number per segment (-1 for outside the map
+    or no violation). Segments longer than half a cell are split internally, so every piece
+    meets at most the 2 x 2 cells of its bounding box.
     """
-    xy = np.asarray(points, dtype=np.float64)
+    first = np.asarray(starts, dtype=np.float64).reshape(-1, 2)
+    last = np.asarray(ends, dtype=np.float64).reshape(-1, 2)
     size = grid.cell_size
     x_min, x_max, y_min, y_max = grid.extent
-    outside = (
-        (xy[:, 0] < x_min - shrink)
-        | (xy[:, 0] > x_max + shrink)
-        | (xy[:, 1] < y_min - shrink)
-        | (xy[:, 1] > y_max + shrink)
-    )
-    n_segments = xy.shape[0] - 1
-    violated = outside[:-1] | outside[1:]
+
+    def outside(xy: FloatArray) -> NDArray[np.bool_]:
+        return (
+            (xy[:, 0] < x_min - shrink)
+            | (xy[:, 0] > x_max + shrink)
+            | (xy[:, 1] < y_min - shrink)
+            | (xy[:, 1] > y_max + shrink)
+        )
+
+    n_segments = first.shape[0]
+    violated = outside(first) | outside(last)
     cells = np.full(n_segments, -1, dtype=np.int64)
 
-    a, b, owner = _split_long_segments(xy, 0.5 * size)
+    a, b, owner = _split_long_segments(first, last, 0.5 * size)
     padded = _padded_blocked(grid)
     height, width = padded.shape
     local_a = (a - np.array(grid.origin)) / size + 1.0

@@ -12,7 +12,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from planner_core.feasibility import segment_violations
+from planner_core.feasibility import segments_violations
 from planner_core.grid_map import GridMap
 
 __all__ = ["NoGridPathError", "grid_path", "shortcut_polyline", "spread_along"]
@@ -68,16 +68,20 @@ def grid_path(grid: GridMap, start_cell: int, goal_cell: int) -> list[int]:
 
 
 def shortcut_polyline(grid: GridMap, points: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Drop vertices while the segment that replaces them stays feasible (string pulling)."""
+    """Drop vertices while the segment that replaces them stays feasible (string pulling).
+
+    From each kept vertex, one vectorised test of the segments to every later vertex picks
+    the farthest one in clear view (the next vertex is always kept as a fallback).
+    """
     kept = [0]
     while kept[-1] < len(points) - 1:
         anchor = kept[-1]
-        candidates = np.arange(len(points) - 1, anchor, -1)
-        for index in candidates:
-            segment = np.stack([points[anchor], points[index]])
-            if index == anchor + 1 or not segment_violations(grid, segment)[0][0]:
-                kept.append(int(index))
-                break
+        later = np.arange(anchor + 1, len(points))
+        blocked, _ = segments_violations(
+            grid, np.repeat(points[anchor][None], later.size, 0), points[later]
+        )
+        clear = later[~blocked]
+        kept.append(int(clear.max()) if clear.size else anchor + 1)
     return points[kept]
 
 

@@ -168,7 +168,8 @@ def run_swarm(
             under = swarm.position < lower
             swarm.position[over] = (2.0 * upper - swarm.position)[over]
             swarm.position[under] = (2.0 * lower - swarm.position)[under]
-        np.clip(swarm.position, lower, upper, out=swarm.position)
+        np.maximum(swarm.position, lower, out=swarm.position)
+        np.minimum(swarm.position, upper, out=swarm.position)
         cost = _evaluate(objective, swarm.position)
         improved = cost < swarm.pbest_cost
         swarm.pbest_cost = np.where(improved, cost, swarm.pbest_cost)
