@@ -66,7 +66,6 @@ def plan_settings(request: PlanRequest) -> PlanSettings:
         "control_points": curve.control_points,
         "waypoints": curve.waypoints,
         "samples": curve.samples,
-        "search_samples": curve.search_samples,
         "curvature_derivative": curve.curvature_derivative,
         "max_curvature": curve.max_curvature,
         "swarm_size": opt.swarm_size,
@@ -78,8 +77,8 @@ def plan_settings(request: PlanRequest) -> PlanSettings:
         "inflation_radius": search.inflation_radius,
         "time_budget_s": request.time_budget_s,
     }
-    if search.paper_method:
-        overrides["search_samples"] = max(curve.search_samples, base.search_samples)
+    if curve.search_samples is not None:
+        overrides["search_samples"] = curve.search_samples
     for name in ("initialization", "grid_fraction", "max_attempts", "degree_step", "clearance"):
         value = getattr(search, name)
         if value is not None:
@@ -90,10 +89,6 @@ def plan_settings(request: PlanRequest) -> PlanSettings:
         overrides["initial_control_points"] = tuple(
             (p.x, p.y) for p in request.initial_control_points
         )
-    return _replace(base, overrides)
-
-
-def _replace(base: PlanSettings, overrides: dict[str, Any]) -> PlanSettings:
     return replace(base, **overrides)
 
 
@@ -122,7 +117,7 @@ def validate_plan(request: PlanRequest, config: Settings) -> tuple[GridMap, Plan
             invalid=[("body.curve.control_points", f"must be <= {limit}")],
             limit=f"max_control_points={limit}",
         )
-    settings = _replace(settings, {"max_control_points": limit})
+    settings = replace(settings, max_control_points=limit)
     work = plan_work(settings)
     if work > config.max_plan_work:
         raise ProblemError(

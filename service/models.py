@@ -115,7 +115,9 @@ class CurveOptions(Strict):
     control_points: int = Field(7, ge=3, description="n + 1 control points (paper: 7)")
     waypoints: int = Field(5, ge=1, le=50, description="way points of the cubic-segments method")
     samples: int = Field(1001, ge=2, le=100_001, description="samples of the returned path")
-    search_samples: int = Field(256, ge=16, le=10_001, description="samples during the search")
+    search_samples: int | None = Field(
+        None, ge=16, le=10_001, description="samples during the search (256; paper method 1001)"
+    )
     curvature_derivative: Literal["dt", "ds"] = "dt"
     max_curvature: Positive | None = Field(None, description="limit on max |curvature|")
 

@@ -216,7 +216,9 @@ def test_wheel_speeds() -> None:
 @pytest.mark.parametrize("case", ["I", "II"])
 def test_paper_cases_feasible_for_seeds_1_to_20(paper_map: GridMap, case: str) -> None:
     start, goal = CASES[case]
-    verdicts = {seed: plan(paper_map, start, goal, PlanSettings(seed=seed)) for seed in range(1, 21)}
+    verdicts = {
+        seed: plan(paper_map, start, goal, PlanSettings(seed=seed)) for seed in range(1, 21)
+    }
     assert [s for s, r in verdicts.items() if not r.feasible] == []
     for result in verdicts.values():
         assert _dense_points_ok(paper_map, result.control_points)
