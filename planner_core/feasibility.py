@@ -18,6 +18,7 @@ Three levels, from fast to exact:
 from __future__ import annotations
 
 import math
+from typing import Any
 from dataclasses import dataclass
 
 import numpy as np
@@ -111,7 +112,8 @@ class ObstacleField:
         self._fine_width = width * self._factor
         self._fine_height = height * self._factor
         self._buffers: dict[
-            tuple[int, ...], tuple[FloatArray, FloatArray, NDArray[np.intp], NDArray[np.intp]]
+            tuple[tuple[int, ...], str],
+            tuple[FloatArray, FloatArray, NDArray[np.intp], NDArray[np.intp]],
         ] = {}
 
     def _fine_factor(self, cells: int) -> int:
@@ -170,7 +172,7 @@ class ObstacleField:
 
     def bad_xy(self, x: FloatArray, y: FloatArray) -> NDArray[np.bool_]:
         """:meth:`bad` for coordinates given as two arrays of the same shape."""
-        u, v, index, column = self._scratch(np.shape(x))
+        u, v, index, column = self._scratch(np.shape(x), np.result_type(x, y))
         scale = self._factor / self.grid.cell_size
         np.multiply(x, scale, out=u)
         u += self._factor - self.grid.origin[0] * scale
@@ -193,20 +195,22 @@ class ObstacleField:
         return bad
 
     def _scratch(
-        self, shape: tuple[int, ...]
+        self, shape: tuple[int, ...], dtype: np.dtype[Any]
     ) -> tuple[FloatArray, FloatArray, NDArray[np.intp], NDArray[np.intp]]:
-        """Reusable buffers for one input shape (allocating them per call is slower)."""
-        buffers = self._buffers.get(shape)
+        """Reusable buffers for one input shape and precision (allocating them per call is
+        slower)."""
+        key = (shape, dtype.str)
+        buffers = self._buffers.get(key)
         if buffers is None:
             if len(self._buffers) > 8:
                 self._buffers.clear()
             buffers = (
-                np.empty(shape),
-                np.empty(shape),
+                np.empty(shape, dtype=dtype),
+                np.empty(shape, dtype=dtype),
                 np.empty(shape, dtype=np.intp),
                 np.empty(shape, dtype=np.intp),
             )
-            self._buffers[shape] = buffers
+            self._buffers[key] = buffers
         return buffers
 
     def _exact(self, x: FloatArray, y: FloatArray) -> NDArray[np.bool_]:
