@@ -198,10 +198,12 @@ class JobManager:
 
     async def wait(self, job_id: str, timeout: float) -> None:
         """Return when the job is terminal or ``timeout`` seconds have passed."""
-        record = self.store.get(job_id, with_result=False)
-        if record is None or record.status in TERMINAL or timeout <= 0:
+        if timeout <= 0:
             return
-        event = self._events.setdefault(job_id, asyncio.Event())
+        event = self._events.setdefault(job_id, asyncio.Event())  # before the check: no race
+        record = self.store.get(job_id, with_result=False)
+        if record is None or record.status in TERMINAL:
+            return
         with contextlib.suppress(TimeoutError):
             await asyncio.wait_for(event.wait(), timeout)
 
