@@ -6,6 +6,7 @@ import os
 import signal
 import time
 from collections.abc import Iterator
+from pathlib import Path
 
 import pytest
 from fastapi.testclient import TestClient
@@ -136,3 +137,15 @@ def test_killed_dask_worker_job_is_rerun(client: TestClient, cluster) -> None:  
         client.post("/v1/plans", json={**CASE_I, "optimizer": {"seed": 9}}).headers["location"],
     )
     assert after["status"] == "succeeded"
+
+
+def test_time_limit_on_the_cluster(cluster, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    settings = Settings(
+        db=str(tmp_path / "jobs.sqlite3"),
+        dask_scheduler=cluster.scheduler_address,
+        workers=2,
+        job_timeout_s=1.0,
+    )
+    with TestClient(create_app(settings)) as client:
+        job = _finish(client, client.post("/v1/plans", json=LONG).headers["location"])
+    assert job["status"] == "failed" and "time limit of 1 s" in job["error"]["reason"]

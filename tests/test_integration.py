@@ -138,3 +138,29 @@ def test_results_survive_a_restart_and_interrupted_jobs_rerun(live_server: LiveS
         assert again["status"] == "succeeded" and again["result"] == done["result"]
         rerun = _finish(client, interrupted)
         assert rerun["status"] == "succeeded" and rerun["attempts"] >= 2
+
+
+def test_graceful_shutdown_persists_the_running_job(tmp_path, live_server: LiveServer) -> None:  # type: ignore[no-untyped-def]
+    _local(live_server)
+    server = LiveServer(tmp_path / "jobs.sqlite3", PLANNER_SHUTDOWN_GRACE_S="1")
+    server.start()
+    try:
+        with server.client() as client:
+            location = client.post(
+                "/v1/plans", json={**LONG, "optimizer": {**LONG["optimizer"], "iterations": 6000}}
+            ).headers["location"]
+            _until_running(client, location)
+        started = time.monotonic()
+        server.stop(signal.SIGTERM)
+        assert time.monotonic() - started < 30  # the grace period bounds the wait
+        with sqlite3.connect(str(server.db)) as db:
+            status = db.execute(
+                "SELECT status FROM jobs WHERE id = ?", (location.rsplit("/", 1)[1],)
+            ).fetchone()[0]
+        assert status == "queued"  # persisted for the next start
+        server.start()
+        with server.client() as client:
+            job = _finish(client, location)
+        assert job["status"] == "succeeded" and job["attempts"] == 2
+    finally:
+        server.stop()
