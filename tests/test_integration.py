@@ -147,7 +147,7 @@ def test_graceful_shutdown_persists_the_running_job(tmp_path, live_server: LiveS
     try:
         with server.client() as client:
             location = client.post(
-                "/v1/plans", json={**LONG, "optimizer": {**LONG["optimizer"], "iterations": 6000}}
+                "/v1/plans", json={**LONG, "optimizer": {**LONG["optimizer"], "iterations": 30_000}}
             ).headers["location"]
             _until_running(client, location)
         started = time.monotonic()
