@@ -120,4 +120,31 @@ def create_app(settings: Settings | None = None, executor: Any = None) -> FastAP
     app.include_router(benchmarks.router)
     app.include_router(meta.catalogue)
     app.include_router(meta.operations)
+    app.openapi = lambda: _openapi(app)  # type: ignore[method-assign]
     return app
+
+
+def _openapi(app: FastAPI) -> dict[str, Any]:
+    """The generated document, with problem responses declared as application/problem+json."""
+    if app.openapi_schema is None:
+        from fastapi.openapi.utils import get_openapi
+
+        document = get_openapi(
+            title=app.title,
+            version=app.version,
+            description=app.description,
+            routes=app.routes,
+            tags=app.openapi_tags,
+        )
+        problem = {"$ref": "#/components/schemas/Problem"}
+        for item in document["paths"].values():
+            for operation in item.values():
+                for response in operation.get("responses", {}).values():
+                    content = response.get("content", {})
+                    if content.get("application/json", {}).get("schema") == problem:
+                        del content["application/json"]
+                        content[problems.PROBLEM_JSON] = {"schema": problem}
+        document["components"]["schemas"].pop("HTTPValidationError", None)
+        document["components"]["schemas"].pop("ValidationError", None)
+        app.openapi_schema = document
+    return app.openapi_schema
