@@ -10,6 +10,8 @@ from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, field_val
 from planner_core.benchmarks import FUNCTIONS
 from planner_core.grid_map import BUILTIN_MAPS
 from planner_core.optimize import ALGORITHMS
+from planner_core.planner import AttemptReport
+from planner_core.suite import CellResult
 
 AlgorithmName = Literal["improved_pso", "fopso", "pso_ldiw", "pso_tvac", "sdpso", "mdpso"]
 FunctionName = Literal["sphere", "rosenbrock", "penalized_1", "schwefel_2_21"]
@@ -284,15 +286,6 @@ class Violation(BaseModel):
     cell: int = Field(description="blocked cell number, -1 for the map edge")
 
 
-class Attempt(BaseModel):
-    control_points: int
-    cost: float
-    feasible: bool
-    iterations: int
-    status: str
-    elapsed_s: float
-
-
 class Wheels(BaseModel):
     """Speeds along the path samples (map units per second, rad/s)."""
 
@@ -325,30 +318,11 @@ class PlanResult(BaseModel):
     method: str
     iterations: int
     elapsed_s: float
-    attempts: list[Attempt]
+    attempts: list[AttemptReport]
     grid_path: list[int]
     segments: list[list[list[float]]] | None = None
     joint_curvature_jumps: list[float] | None = None
     wheels: Wheels | None = None
-
-
-class BenchmarkCell(BaseModel):
-    """One (algorithm, function) cell of Table II, with its mean convergence curve."""
-
-    algorithm: str
-    function: str
-    best: float
-    mean: float
-    std: float
-    success_rate: float
-    threshold: float
-    finals: list[float]
-    curve_iterations: list[int]
-    curve: list[float]
-    elapsed_s: float
-    repetitions: int
-    iterations: int
-    status: str
 
 
 class BenchmarkResult(BaseModel):
@@ -359,7 +333,7 @@ class BenchmarkResult(BaseModel):
     seed: int
     elapsed_s: float
     status: str
-    cells: list[BenchmarkCell]
+    cells: list[CellResult] = Field(description="Table II statistics and mean curve per cell")
 
 
 class JobError(BaseModel):

@@ -9,6 +9,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any, Protocol
 
 import httpx
 
@@ -68,3 +69,50 @@ class LiveServer:
 
     def client(self, **kwargs: object) -> httpx.Client:
         return httpx.Client(base_url=self.base_url, timeout=60, **kwargs)  # type: ignore[arg-type]
+
+
+# Request bodies and job helpers shared by the API, integration, Dask and reliability tests.
+
+CASE_I: dict[str, Any] = {
+    "map": {"builtin": "paper_fig3"},
+    "start": {"x": 5, "y": 5},
+    "goal": {"x": 155, "y": 155},
+    "optimizer": {"seed": 1},
+}
+LONG: dict[str, Any] = {
+    **CASE_I,
+    "optimizer": {"seed": 1, "iterations": 50_000, "swarm_size": 10},
+    "curve": {"search_samples": 64},
+    "search": {"max_attempts": 1},
+}
+TERMINAL = ("succeeded", "failed", "cancelled")
+
+
+def long_plan(iterations: int) -> dict[str, Any]:
+    """A plan of about ``iterations * 0.15`` ms, for tests that need a job to stay running."""
+    return {**LONG, "optimizer": {**LONG["optimizer"], "iterations": iterations}}
+
+
+class _JobClient(Protocol):
+    def get(self, url: str, **kwargs: Any) -> Any: ...
+
+
+def finish(client: _JobClient, location: str, timeout: float = 180) -> dict[str, Any]:
+    """Long-poll a job until it ends; the final job body."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        job: dict[str, Any] = client.get(location, params={"wait": 10}).json()
+        if job["status"] in TERMINAL:
+            return job
+    raise TimeoutError(location)
+
+
+def until_running(client: _JobClient, location: str, timeout: float = 60) -> dict[str, Any]:
+    """Poll a job until it runs and has reported an iteration."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        job: dict[str, Any] = client.get(location).json()
+        if job["status"] == "running" and job["progress"]["iteration"] > 0:
+            return job
+        time.sleep(0.05)
+    raise TimeoutError(location)

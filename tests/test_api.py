@@ -12,19 +12,9 @@ from fastapi.testclient import TestClient
 
 from service.main import create_app
 from service.settings import Settings
+from tests.live import CASE_I, finish, long_plan
 
-CASE_I = {
-    "map": {"builtin": "paper_fig3"},
-    "start": {"x": 5, "y": 5},
-    "goal": {"x": 155, "y": 155},
-    "optimizer": {"seed": 1},
-}
-SLOW = {
-    **CASE_I,
-    "optimizer": {"seed": 1, "iterations": 50_000, "swarm_size": 10},
-    "curve": {"search_samples": 64},
-    "search": {"max_attempts": 1},
-}
+SLOW = long_plan(50_000)
 
 
 def _settings(tmp: Path, **overrides: object) -> Settings:
@@ -47,14 +37,6 @@ def _problem(response, status: int) -> dict:  # type: ignore[no-untyped-def]
     return body
 
 
-def _wait(client: TestClient, location: str, timeout: float = 60) -> dict:  # type: ignore[type-arg]
-    deadline = time.monotonic() + timeout
-    while True:
-        body = client.get(location, params={"wait": 10}).json()
-        if body["status"] in ("succeeded", "failed", "cancelled") or time.monotonic() > deadline:
-            return body
-
-
 @pytest.mark.parametrize(
     ("start", "goal"), [((5, 5), (155, 155)), ((155, 5), (5, 155))], ids=["case-I", "case-II"]
 )
@@ -64,7 +46,7 @@ def test_plan_paper_cases(client: TestClient, start: tuple, goal: tuple) -> None
     assert response.status_code == 202
     location = response.headers["location"]
     assert location == f"/v1/plans/{response.json()['id']}"
-    job = _wait(client, location)
+    job = finish(client, location)
     assert job["status"] == "succeeded", job
     result = job["result"]
     assert result["feasible"] and result["status"] == "succeeded" and result["seed"] == 1
@@ -82,8 +64,8 @@ def test_plan_paper_cases(client: TestClient, start: tuple, goal: tuple) -> None
 
 def test_same_request_same_seed_same_answer(client: TestClient) -> None:
     body = {**CASE_I, "optimizer": {"seed": 7, "iterations": 30}}
-    first = _wait(client, client.post("/v1/plans", json=body).headers["location"])
-    second = _wait(client, client.post("/v1/plans", json=body).headers["location"])
+    first = finish(client, client.post("/v1/plans", json=body).headers["location"])
+    second = finish(client, client.post("/v1/plans", json=body).headers["location"])
     assert first["id"] != second["id"]
     assert first["result"]["control_points"] == second["result"]["control_points"]
     assert first["result"]["cost"] == second["result"]["cost"]
@@ -194,7 +176,7 @@ def test_cancel_running_job_then_conflict(client: TestClient) -> None:
     while client.get(location).json()["status"] != "running" and time.monotonic() < deadline:
         time.sleep(0.05)
     assert client.delete(location).status_code == 202
-    job = _wait(client, location)
+    job = finish(client, location)
     assert job["status"] == "cancelled" and job["error"]["reason"] == "cancelled on request"
     _problem(client.delete(location), 409)
 
@@ -239,7 +221,7 @@ def test_benchmark_job(client: TestClient) -> None:
     }
     response = client.post("/v1/benchmarks", json=body)
     assert response.status_code == 202
-    job = _wait(client, response.headers["location"])
+    job = finish(client, response.headers["location"])
     assert job["status"] == "succeeded", job
     cells = job["result"]["cells"]
     assert {(c["algorithm"], c["function"]) for c in cells} == {

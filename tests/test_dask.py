@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import os
 import signal
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -15,21 +14,9 @@ distributed = pytest.importorskip("distributed")
 
 from service.main import create_app  # noqa: E402
 from service.settings import Settings  # noqa: E402
+from tests.live import CASE_I, LONG, finish, long_plan, until_running  # noqa: E402
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
-
-CASE_I = {
-    "map": {"builtin": "paper_fig3"},
-    "start": {"x": 5, "y": 5},
-    "goal": {"x": 155, "y": 155},
-    "optimizer": {"seed": 1},
-}
-LONG = {
-    **CASE_I,
-    "optimizer": {"seed": 1, "iterations": 50_000, "swarm_size": 10},
-    "curve": {"search_samples": 64},
-    "search": {"max_attempts": 1},
-}
 
 
 @pytest.fixture(scope="module")
@@ -55,27 +42,8 @@ def client(cluster, tmp_path_factory: pytest.TempPathFactory) -> Iterator[TestCl
         yield test_client
 
 
-def _finish(client: TestClient, location: str, timeout: float = 180) -> dict:  # type: ignore[type-arg]
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        job = client.get(location, params={"wait": 10}).json()
-        if job["status"] in ("succeeded", "failed", "cancelled"):
-            return job  # type: ignore[no-any-return]
-    raise TimeoutError(location)
-
-
-def _until_progress(client: TestClient, location: str) -> dict:  # type: ignore[type-arg]
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:
-        job = client.get(location).json()
-        if job["status"] == "running" and job["progress"]["iteration"] > 0:
-            return job  # type: ignore[no-any-return]
-        time.sleep(0.05)
-    raise TimeoutError(location)
-
-
 def test_plan_on_the_cluster_matches_the_local_result(client: TestClient) -> None:
-    job = _finish(client, client.post("/v1/plans", json=CASE_I).headers["location"])
+    job = finish(client, client.post("/v1/plans", json=CASE_I).headers["location"])
     assert job["status"] == "succeeded" and job["result"]["feasible"]
     from planner_core.grid_map import BUILTIN_MAPS
     from planner_core.planner import PlanSettings, plan
@@ -94,7 +62,7 @@ def test_benchmark_cells_run_as_separate_tasks(client: TestClient) -> None:
         "dimension": 5,
         "seed": 2,
     }
-    job = _finish(client, client.post("/v1/benchmarks", json=body).headers["location"])
+    job = finish(client, client.post("/v1/benchmarks", json=body).headers["location"])
     assert job["status"] == "succeeded", job
     assert job["progress"]["cells_done"] == job["progress"]["cells"] == 4
     cells = {(c["algorithm"], c["function"]): c for c in job["result"]["cells"]}
@@ -114,25 +82,23 @@ def test_benchmark_cells_run_as_separate_tasks(client: TestClient) -> None:
 
 def test_progress_and_cancel_travel_through_the_scheduler(client: TestClient) -> None:
     location = client.post("/v1/plans", json=LONG).headers["location"]
-    job = _until_progress(client, location)
+    job = until_running(client, location)
     assert job["progress"]["iterations"] == 50_000
     assert client.delete(location).status_code == 202
-    assert _finish(client, location)["status"] == "cancelled"
+    assert finish(client, location)["status"] == "cancelled"
 
 
 def test_killed_dask_worker_job_is_rerun(client: TestClient, cluster) -> None:  # type: ignore[no-untyped-def]
-    location = client.post(
-        "/v1/plans", json={**LONG, "optimizer": {**LONG["optimizer"], "iterations": 4000}}
-    ).headers["location"]
-    _until_progress(client, location)
+    location = client.post("/v1/plans", json=long_plan(4000)).headers["location"]
+    until_running(client, location)
     with distributed.Client(cluster.scheduler_address) as dask:
         busy = [address for address, tasks in dask.processing().items() if tasks]
         assert busy, "no worker is running the job"
         pids = dask.run(os.getpid, workers=busy)
         os.kill(pids[busy[0]], signal.SIGKILL)
-    job = _finish(client, location)
+    job = finish(client, location)
     assert job["status"] == "succeeded", job  # the scheduler re-ran it on a live worker
-    after = _finish(
+    after = finish(
         client,
         client.post("/v1/plans", json={**CASE_I, "optimizer": {"seed": 9}}).headers["location"],
     )
@@ -147,5 +113,5 @@ def test_time_limit_on_the_cluster(cluster, tmp_path: Path) -> None:  # type: ig
         job_timeout_s=1.0,
     )
     with TestClient(create_app(settings)) as client:
-        job = _finish(client, client.post("/v1/plans", json=LONG).headers["location"])
+        job = finish(client, client.post("/v1/plans", json=LONG).headers["location"])
     assert job["status"] == "failed" and "time limit of 1 s" in job["error"]["reason"]

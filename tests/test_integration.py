@@ -9,21 +9,13 @@ import time
 import httpx
 import pytest
 
-from tests.live import LiveServer
+from tests.live import LONG, LiveServer, finish, long_plan, until_running
 
 pytestmark = pytest.mark.integration
 
 CASES = {
     "I": ({"x": 5, "y": 5}, {"x": 155, "y": 155}),
     "II": ({"x": 155, "y": 5}, {"x": 5, "y": 155}),
-}
-LONG = {
-    "map": {"builtin": "paper_fig3"},
-    "start": {"x": 5, "y": 5},
-    "goal": {"x": 155, "y": 155},
-    "optimizer": {"seed": 1, "iterations": 50_000, "swarm_size": 10},
-    "curve": {"search_samples": 64},
-    "search": {"max_attempts": 1},
 }
 
 
@@ -40,29 +32,10 @@ def _plan(client: httpx.Client, case: str, seed: int = 1) -> str:
     return str(response.headers["location"])
 
 
-def _finish(client: httpx.Client, location: str, timeout: float = 120) -> dict:  # type: ignore[type-arg]
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        job = client.get(location, params={"wait": 20}).json()
-        if job["status"] in ("succeeded", "failed", "cancelled"):
-            return job  # type: ignore[no-any-return]
-    raise TimeoutError(location)
-
-
-def _until_running(client: httpx.Client, location: str) -> dict:  # type: ignore[type-arg]
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:
-        job = client.get(location).json()
-        if job["status"] == "running" and job["progress"]["iteration"] > 0:
-            return job  # type: ignore[no-any-return]
-        time.sleep(0.05)
-    raise TimeoutError(location)
-
-
 @pytest.mark.parametrize("case", ["I", "II"])
 def test_plans_both_paper_cases(live_server: LiveServer, case: str) -> None:
     with live_server.client() as client:
-        job = _finish(client, _plan(client, case))
+        job = finish(client, _plan(client, case))
     assert job["status"] == "succeeded"
     result = job["result"]
     assert result["feasible"] and result["seed"] == 1
@@ -73,9 +46,9 @@ def test_plans_both_paper_cases(live_server: LiveServer, case: str) -> None:
 def test_cancel_a_running_plan(live_server: LiveServer) -> None:
     with live_server.client() as client:
         location = client.post("/v1/plans", json=LONG).headers["location"]
-        _until_running(client, location)
+        until_running(client, location)
         assert client.delete(location).status_code == 202
-        job = _finish(client, location)
+        job = finish(client, location)
     assert job["status"] == "cancelled"
 
 
@@ -107,18 +80,16 @@ def test_killed_worker_fails_its_job_only(live_server: LiveServer) -> None:
 
     with live_server.client() as client:
         location = client.post("/v1/plans", json=LONG).headers["location"]
-        job = _until_running(client, location)
-        bystander = client.post(
-            "/v1/plans", json={**LONG, "optimizer": {**LONG["optimizer"], "iterations": 2000}}
-        ).headers["location"]
-        _until_running(client, bystander)  # both workers busy: the pool break hits both jobs
+        job = until_running(client, location)
+        bystander = client.post("/v1/plans", json=long_plan(2000)).headers["location"]
+        until_running(client, bystander)  # both workers busy: the pool break hits both jobs
         os.kill(_worker_pid(live_server, job["id"]), signal.SIGKILL)
-        failed = _finish(client, location)
+        failed = finish(client, location)
         assert failed["status"] == "failed"
         assert "died" in failed["error"]["reason"] and "SIGKILL" in failed["error"]["reason"]
-        survivor = _finish(client, bystander)
+        survivor = finish(client, bystander)
         assert survivor["status"] == "succeeded" and survivor["attempts"] == 2  # re-queued
-        after = _finish(client, _plan(client, "I", seed=5))
+        after = finish(client, _plan(client, "I", seed=5))
         assert after["status"] == "succeeded"
         assert client.get("/readyz").status_code == 200
 
@@ -126,17 +97,15 @@ def test_killed_worker_fails_its_job_only(live_server: LiveServer) -> None:
 def test_results_survive_a_restart_and_interrupted_jobs_rerun(live_server: LiveServer) -> None:
     _local(live_server)
     with live_server.client() as client:
-        done = _finish(client, _plan(client, "II", seed=3))
-        interrupted = client.post(
-            "/v1/plans", json={**LONG, "optimizer": {**LONG["optimizer"], "iterations": 3000}}
-        ).headers["location"]
-        _until_running(client, interrupted)
+        done = finish(client, _plan(client, "II", seed=3))
+        interrupted = client.post("/v1/plans", json=long_plan(3000)).headers["location"]
+        until_running(client, interrupted)
     live_server.stop(signal.SIGKILL)
     live_server.start()
     with live_server.client() as client:
         again = client.get(done["id"].join(["/v1/plans/", ""])).json()
         assert again["status"] == "succeeded" and again["result"] == done["result"]
-        rerun = _finish(client, interrupted)
+        rerun = finish(client, interrupted)
         assert rerun["status"] == "succeeded" and rerun["attempts"] >= 2
 
 
@@ -146,10 +115,8 @@ def test_graceful_shutdown_persists_the_running_job(tmp_path, live_server: LiveS
     server.start()
     try:
         with server.client() as client:
-            location = client.post(
-                "/v1/plans", json={**LONG, "optimizer": {**LONG["optimizer"], "iterations": 30_000}}
-            ).headers["location"]
-            _until_running(client, location)
+            location = client.post("/v1/plans", json=long_plan(30_000)).headers["location"]
+            until_running(client, location)
         started = time.monotonic()
         server.stop(signal.SIGTERM)
         assert time.monotonic() - started < 30  # the grace period bounds the wait
@@ -160,7 +127,7 @@ def test_graceful_shutdown_persists_the_running_job(tmp_path, live_server: LiveS
         assert status == "queued"  # persisted for the next start
         server.start()
         with server.client() as client:
-            job = _finish(client, location)
+            job = finish(client, location)
         assert job["status"] == "succeeded" and job["attempts"] == 2
     finally:
         server.stop()
