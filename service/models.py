@@ -11,7 +11,7 @@ from planner_core.benchmarks import FUNCTIONS
 from planner_core.grid_map import BUILTIN_MAPS
 from planner_core.optimize import ALGORITHMS
 from planner_core.planner import AttemptReport
-from planner_core.suite import CellResult
+from planner_core.suite import SuiteResult
 
 AlgorithmName = Literal["improved_pso", "fopso", "pso_ldiw", "pso_tvac", "sdpso", "mdpso"]
 FunctionName = Literal["sphere", "rosenbrock", "penalized_1", "schwefel_2_21"]
@@ -325,17 +325,6 @@ class PlanResult(BaseModel):
     wheels: Wheels | None = None
 
 
-class BenchmarkResult(BaseModel):
-    swarm_size: int
-    dimension: int
-    iterations: int
-    repetitions: int
-    seed: int
-    elapsed_s: float
-    status: str
-    cells: list[CellResult] = Field(description="Table II statistics and mean curve per cell")
-
-
 class JobError(BaseModel):
     reason: str
 
@@ -361,7 +350,7 @@ class PlanJob(JobBase):
 class BenchmarkJob(JobBase):
     """A benchmark job; ``result`` once it has succeeded."""
 
-    result: BenchmarkResult | None = None
+    result: SuiteResult | None = None
 
 
 class JobSummary(JobBase):
