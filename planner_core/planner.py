@@ -8,8 +8,9 @@ the paper (its Remark 3 notes the swarm is often trapped in infeasible minima), 
 * part of the swarm is seeded along a shortest 8-connected grid path (A*), pulled taut;
 * the search counts samples closer than ``clearance`` to an obstacle as infeasible, so the
   curve keeps a small margin instead of grazing corners between samples;
-* when the best curve is still infeasible, the planner restarts with a new seed and a higher
-  degree (7 -> 9 -> 11 ...) up to ``max_attempts``, reporting every attempt;
+* when the best curve is still infeasible, the planner restarts with a new seed, a higher
+  degree (7 -> 9 -> 11 ...) and a steeper penalty (x3) up to ``max_attempts``, reporting
+  every attempt;
 * the verdict ``feasible`` always comes from the exact curve check, never from the penalty.
 
 ``PlanSettings.paper()`` switches all of that off: random initialisation, one attempt, no
@@ -90,6 +91,8 @@ class PlanSettings:
         grid_noise: standard deviation of the seeding noise, in cells.
         max_attempts: attempts in all (1 = no restarts).
         degree_step: control points added at each restart.
+        penalty_growth: each restart multiplies the penalty ratio by this, so a swarm that
+            settled in an infeasible minimum meets a steeper penalty next time (1 = constant).
         max_control_points: cap on the control points of a restart.
         initial_control_points: a warm start (e.g. the previous plan), fitted to each
             attempt's degree with the new endpoints, seeding a quarter of the swarm.
@@ -119,6 +122,7 @@ class PlanSettings:
     grid_noise: float = 0.5
     max_attempts: int = 4
     degree_step: int = 2
+    penalty_growth: float = 3.0
     max_control_points: int = 25
     initial_control_points: tuple[tuple[float, float], ...] | None = None
     max_curvature: float | None = None
@@ -166,9 +170,10 @@ class PlanProgress:
 
 @dataclass(frozen=True)
 class AttemptReport:
-    """One optimiser run of a plan."""
+    """One optimiser run of a plan; ``cost`` is its best search cost, with its own penalty."""
 
     control_points: int
+    penalty_ratio: float
     cost: float
     feasible: bool
     iterations: int
@@ -270,6 +275,7 @@ def check_settings(settings: PlanSettings, grid: GridMap) -> None:
         (settings.grid_noise >= 0, "grid_noise", ">= 0"),
         (settings.max_attempts >= 1, "max_attempts", ">= 1"),
         (settings.degree_step >= 0, "degree_step", ">= 0"),
+        (settings.penalty_growth >= 1, "penalty_growth", ">= 1"),
         (settings.bounds_margin is None or settings.bounds_margin >= 0, "bounds_margin", ">= 0"),
         (settings.tolerance > 0, "tolerance", "> 0"),
     ]
@@ -417,7 +423,10 @@ def plan(
             )
         else:
             free = settings.waypoints + attempt
-        problem = _Problem(planning_grid, start_xy, goal_xy, settings, free)
+        weights = settings.weights
+        ratio = weights.penalty_ratio * settings.penalty_growth**attempt
+        attempt_settings = replace(settings, weights=replace(weights, penalty_ratio=ratio))
+        problem = _Problem(planning_grid, start_xy, goal_xy, attempt_settings, free)
         rng = np.random.default_rng(children[attempt])
         initial = _initial_swarm(problem, settings, polyline, planning_grid.cell_size, rng)
         remaining = None if deadline is None else max(deadline - time.perf_counter(), 0.0)
@@ -453,6 +462,7 @@ def plan(
         reports.append(
             AttemptReport(
                 free + 2 if settings.method == "bezier" else free,
+                ratio,
                 float(result.fun),
                 check.feasible,
                 result.nit,

@@ -79,7 +79,8 @@ def plan_settings(request: PlanRequest) -> PlanSettings:
     }
     if curve.search_samples is not None:
         overrides["search_samples"] = curve.search_samples
-    for name in ("initialization", "grid_fraction", "max_attempts", "degree_step", "clearance"):
+    optional = ("initialization", "grid_fraction", "max_attempts", "degree_step", "clearance")
+    for name in (*optional, "penalty_growth"):
         value = getattr(search, name)
         if value is not None:
             overrides[name] = value

@@ -153,6 +153,9 @@ class SearchOptions(Strict):
     grid_fraction: Annotated[float, Field(ge=0, le=1)] | None = None
     max_attempts: int | None = Field(None, ge=1, le=20)
     degree_step: int | None = Field(None, ge=0, le=10)
+    penalty_growth: Annotated[float, Field(ge=1, le=1000, allow_inf_nan=False)] | None = Field(
+        None, description="each restart multiplies the penalty ratio by this (default 3)"
+    )
     clearance: Annotated[float, Field(ge=0, allow_inf_nan=False)] | None = Field(
         None, description="search margin from obstacles, map units (default 5 % of a cell)"
     )
