@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, field_validator
@@ -410,8 +409,3 @@ class AlgorithmInfo(BaseModel):
 class Health(BaseModel):
     status: str
     checks: dict[str, str] = Field(default_factory=dict)
-
-
-def finite_or_none(value: float) -> float | None:
-    """JSON has no infinity: map non-finite floats to None."""
-    return value if math.isfinite(value) else None
