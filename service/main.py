@@ -58,16 +58,14 @@ class BodyLimit:
             await self._reject(scope, receive, send)
 
     async def _reject(self, scope: Scope, receive: Receive, send: Send) -> None:
-        request = Request(scope, receive)
-        response = problems.problem_response(
-            request,
+        error = problems.ProblemError(
             413,
             "too-large",
             "Request too large",
             f"the body is over the limit of {self.limit} bytes",
             limit=f"max_body_bytes={self.limit}",
         )
-        await response(scope, receive, send)
+        await error.response(Request(scope, receive))(scope, receive, send)
 
 
 class _TooLarge(Exception):

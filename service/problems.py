@@ -57,29 +57,22 @@ class ProblemError(Exception):
         self.limit = limit
         self.headers = headers or {}
 
-
-def problem_response(
-    request: Request,
-    status: int,
-    slug: str,
-    title: str,
-    detail: str,
-    invalid: Sequence[tuple[str, str]] = (),
-    limit: str | None = None,
-    headers: dict[str, str] | None = None,
-) -> JSONResponse:
-    body: dict[str, Any] = {
-        "type": TYPE_BASE + slug,
-        "title": title,
-        "status": status,
-        "detail": detail,
-        "instance": request.url.path,
-    }
-    if invalid:
-        body["invalid_params"] = [{"name": n, "reason": r} for n, r in invalid]
-    if limit:
-        body["limit"] = limit
-    return JSONResponse(body, status_code=status, media_type=PROBLEM_JSON, headers=headers)
+    def response(self, request: Request) -> JSONResponse:
+        """The problem+json answer to ``request``."""
+        body: dict[str, Any] = {
+            "type": TYPE_BASE + self.slug,
+            "title": self.title,
+            "status": self.status,
+            "detail": self.detail,
+            "instance": request.url.path,
+        }
+        if self.invalid:
+            body["invalid_params"] = [{"name": n, "reason": r} for n, r in self.invalid]
+        if self.limit:
+            body["limit"] = self.limit
+        return JSONResponse(
+            body, status_code=self.status, media_type=PROBLEM_JSON, headers=self.headers
+        )
 
 
 def _location(loc: Sequence[Any]) -> str:
@@ -105,30 +98,24 @@ def install(app: FastAPI) -> None:
 
     @app.exception_handler(ProblemError)
     async def _problem(request: Request, exc: ProblemError) -> JSONResponse:
-        return problem_response(
-            request,
-            exc.status,
-            exc.slug,
-            exc.title,
-            exc.detail,
-            exc.invalid,
-            exc.limit,
-            exc.headers,
-        )
+        return exc.response(request)
 
     @app.exception_handler(RequestValidationError)
     async def _validation(request: Request, exc: RequestValidationError) -> JSONResponse:
         errors = exc.errors()
         invalid = [(_location(e.get("loc", ())), str(e.get("msg", ""))) for e in errors]
         if any(e.get("type") == "json_invalid" for e in errors):
-            return problem_response(
-                request, 400, "invalid-json", "Invalid JSON", "the body is not valid JSON", invalid
+            error = ProblemError(
+                400, "invalid-json", "Invalid JSON", "the body is not valid JSON", invalid=invalid
             )
+            return error.response(request)
         first = invalid[0] if invalid else ("body", "invalid")
         detail = f"{first[0]}: {first[1]}" + (
             f" (and {len(invalid) - 1} more)" if len(invalid) > 1 else ""
         )
-        return problem_response(request, 422, "validation", "Invalid request", detail, invalid)
+        return ProblemError(422, "validation", "Invalid request", detail, invalid=invalid).response(
+            request
+        )
 
     @app.exception_handler(StarletteHTTPException)
     async def _http(request: Request, exc: StarletteHTTPException) -> JSONResponse:
@@ -138,7 +125,7 @@ def install(app: FastAPI) -> None:
         headers = dict(exc.headers) if exc.headers else {}
         if exc.status_code == 405:
             headers["Allow"] = ", ".join(_allowed_methods(request))
-        return problem_response(request, exc.status_code, slug, title, detail, headers=headers)
+        return ProblemError(exc.status_code, slug, title, detail, headers=headers).response(request)
 
 
 def _allowed_methods(request: Request) -> list[str]:
