@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import os
 import time
-from dataclasses import replace
 from typing import Any
 
 from planner_core.planner import NoPathError, PlanningError, PlanProgress, plan
+from planner_core.schema import Limits, PlanRequest, plan_result_json, prepare_plan
 from planner_core.suite import (
     CellProgress,
     CellResult,
@@ -22,8 +22,7 @@ from planner_core.suite import (
     suite_cells,
 )
 from service.channels import DASK, LOCAL, Channel, open_channel
-from service.convert import benchmark_result_json, build_map, plan_result_json, plan_settings
-from service.models import PlanRequest
+from service.convert import benchmark_result_json
 
 REPORT_EVERY_S = 0.1
 
@@ -60,8 +59,8 @@ def run_job(
     """Run one job; returns ``{"status": ..., "result" | "error": ...}`` for the manager.
 
     ``payload`` is what the API validated: for a plan ``{"request", "max_cells",
-    "max_control_points"}``, for a benchmark the normalised suite arguments. ``channel``
-    says how progress and cancellation travel (:mod:`service.channels`).
+    "max_control_points", "max_plan_work"}``, for a benchmark the normalised suite arguments.
+    ``channel`` says how progress and cancellation travel (:mod:`service.channels`).
     """
     store = open_channel(channel, db_path, job_id)
     try:
@@ -84,8 +83,9 @@ def run_job(
 
 def _run_plan(payload: dict[str, Any], report: _Reporter) -> dict[str, Any]:
     request = PlanRequest.model_validate(payload["request"])
-    grid = build_map(request, max_cells=payload["max_cells"])
-    settings = replace(plan_settings(request), max_control_points=payload["max_control_points"])
+    limits = Limits(payload["max_cells"], payload["max_control_points"], payload["max_plan_work"])
+    prepared = prepare_plan(request, limits)
+    settings = prepared.settings
 
     def callback(progress: PlanProgress) -> bool:
         return report(
@@ -99,8 +99,7 @@ def _run_plan(payload: dict[str, Any], report: _Reporter) -> dict[str, Any]:
         )
 
     try:
-        start, goal = (request.start.x, request.start.y), (request.goal.x, request.goal.y)
-        result = plan(grid, start, goal, settings, callback)
+        result = plan(prepared.grid, prepared.start, prepared.goal, settings, callback)
     except (NoPathError, PlanningError) as exc:
         return {"status": "failed", "error": str(exc)}
     report(

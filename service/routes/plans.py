@@ -6,20 +6,23 @@ from typing import Any
 
 from pydantic import BaseModel
 
+from planner_core.schema import PlanRequest
 from service.convert import validate_plan
-from service.models import PlanJob, PlanRequest, ValidatedPlan
+from service.models import PlanJob, ValidatedPlan
 from service.routes.jobs import build_router
 from service.settings import Settings
 
 
 def validate(body: PlanRequest, settings: Settings) -> tuple[dict[str, Any], BaseModel]:
     """Check a plan request fully; the worker payload and the validate_only answer."""
-    grid, plan_settings, work = validate_plan(body, settings)
+    prepared = validate_plan(body, settings)
+    plan_settings, grid = prepared.settings, prepared.grid
     request = body.model_dump(mode="json")
     payload = {
         "request": request,
         "max_cells": settings.max_cells,
         "max_control_points": settings.max_control_points,
+        "max_plan_work": settings.max_plan_work,
     }
     free = (
         plan_settings.waypoints
@@ -31,7 +34,7 @@ def validate(body: PlanRequest, settings: Settings) -> tuple[dict[str, Any], Bas
         cells=grid.width * grid.height,
         dimensions=2 * free,
         evaluations=plan_settings.swarm_size * (plan_settings.iterations + 1),
-        work=work,
+        work=prepared.work,
     )
     return payload, validated
 

@@ -1,0 +1,523 @@
+"""The JSON contract of a plan: request and result models, shared by the HTTP API and the CLI.
+
+``PlanRequest`` is what a client sends (``POST /v1/plans`` or ``pathplan plan --request``);
+:func:`prepare_plan` checks it fully against the limits and turns it into the map and the
+:class:`~planner_core.planner.PlanSettings` of a :func:`~planner_core.planner.plan` call;
+:func:`plan_result_json` turns the outcome into the ``PlanResult`` JSON. A request that cannot be
+planned raises :class:`RequestError`, which names the field (``body.start``, ...) and says
+whether it is invalid or over a size limit; the service answers it as problem+json, the CLI
+with exit status 2.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, replace
+from typing import Annotated, Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag
+
+from planner_core.cost import CostWeights
+from planner_core.grid_map import BUILTIN_MAPS, DEFAULT_MAX_CELLS, GridMap, MapError
+from planner_core.kinematics import wheel_profile
+from planner_core.optimize import ALGORITHMS
+from planner_core.planner import (
+    AttemptReport,
+    PlanningError,
+    PlanSettings,
+    check_settings,
+    validate_endpoints,
+)
+from planner_core.planner import PlanResult as PlannedPath
+
+AlgorithmName = Literal["improved_pso", "fopso", "pso_ldiw", "pso_tvac", "sdpso", "mdpso"]
+BuiltinName = Literal["paper_fig3"]
+
+assert set(AlgorithmName.__args__) == set(ALGORITHMS)  # type: ignore[attr-defined]
+assert set(BuiltinName.__args__) == set(BUILTIN_MAPS)  # type: ignore[attr-defined]
+
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+
+
+class Strict(BaseModel):
+    """Base: unknown fields, NaN, infinity and wrong JSON types (no coercion) are rejected."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=True)
+
+
+class Point(Strict):
+    """A point in map units (x right, y up)."""
+
+    x: Finite
+    y: Finite
+
+
+class BuiltinMap(Strict):
+    """A built-in map by name (see ``GET /v1/maps``)."""
+
+    builtin: BuiltinName
+
+
+class CellListMap(Strict):
+    """A ``width x height`` grid of ``cell_size`` cells with the blocked cells listed by number.
+
+    Cell number = floor(y / cell_size) * width + floor(x / cell_size) (paper Eq. 9).
+    """
+
+    width: int = Field(ge=1)
+    height: int = Field(ge=1)
+    cell_size: Positive = 1.0
+    blocked: list[int] = Field(default_factory=list)
+
+
+class OccupancyMap(Strict):
+    """A 0/1 occupancy array, one list per row, row 0 at the bottom of the map."""
+
+    occupancy: list[list[int]] = Field(min_length=1)
+    cell_size: Positive = 1.0
+
+
+class RosOrigin(Strict):
+    x: Finite = 0.0
+    y: Finite = 0.0
+
+
+class RosInfo(Strict):
+    """``nav_msgs/MapMetaData``: resolution (m/cell), width, height, origin (x, y)."""
+
+    resolution: Positive
+    width: int = Field(ge=1)
+    height: int = Field(ge=1)
+    origin: RosOrigin = Field(default_factory=RosOrigin)
+
+
+class RosOccupancyGrid(Strict):
+    """A ROS ``nav_msgs/OccupancyGrid``: row-major ``data`` from the bottom row, 0..100, -1."""
+
+    info: RosInfo
+    data: list[int]
+    occupied_threshold: int = Field(50, ge=1, le=100)
+    unknown_is_blocked: bool = True
+
+
+def _map_kind(value: Any) -> str | None:
+    if isinstance(value, BaseModel):
+        tags = {BuiltinMap: "builtin", CellListMap: "cells", OccupancyMap: "occupancy"}
+        return tags.get(type(value), "ros")
+    if isinstance(value, dict):
+        for key, tag in (("builtin", "builtin"), ("occupancy", "occupancy"), ("info", "ros")):
+            if key in value:
+                return tag
+        return "cells"
+    return None
+
+
+MapSpec = Annotated[
+    Annotated[BuiltinMap, Tag("builtin")]
+    | Annotated[CellListMap, Tag("cells")]
+    | Annotated[OccupancyMap, Tag("occupancy")]
+    | Annotated[RosOccupancyGrid, Tag("ros")],
+    Discriminator(_map_kind),
+]
+
+
+class CurveOptions(Strict):
+    """The curve: its size and how densely it is sampled."""
+
+    method: Literal["bezier", "cubic_segments"] = Field(
+        "bezier", description="one high-degree Bezier curve, or the paper's cubic segments [26]"
+    )
+    control_points: int = Field(7, ge=3, description="n + 1 control points (paper: 7)")
+    waypoints: int = Field(5, ge=1, le=50, description="way points of the cubic-segments method")
+    samples: int = Field(1001, ge=2, le=100_001, description="samples of the returned path")
+    search_samples: int | None = Field(
+        None, ge=16, le=10_001, description="samples during the search (256; paper method 1001)"
+    )
+    curvature_derivative: Literal["dt", "ds"] = "dt"
+    max_curvature: Positive | None = Field(None, description="limit on max |curvature|")
+
+
+class OptimizerOptions(Strict):
+    """The swarm optimiser (see ``GET /v1/algorithms`` for each algorithm's options)."""
+
+    algorithm: AlgorithmName | None = Field(
+        None, description="default improved_pso (mdpso for cubic segments)"
+    )
+    swarm_size: int = Field(50, ge=2, le=10_000)
+    iterations: int = Field(100, ge=1, le=1_000_000)
+    seed: int | None = Field(None, ge=0, le=2**63 - 1, description="echoed in the result")
+    options: dict[str, Any] = Field(default_factory=dict, description="algorithm options")
+
+
+class Weights(Strict):
+    """Eq. 10 weights and the obstacle penalty ratio (paper: 1, 10000, 1000, 30)."""
+
+    length: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 1.0
+    curvature: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 10000.0
+    curvature_derivative: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 1000.0
+    penalty_ratio: Annotated[float, Field(ge=1, allow_inf_nan=False)] = 30.0
+
+
+class SearchOptions(Strict):
+    """Robustness beyond the paper; ``paper_method: true`` switches all of it off."""
+
+    paper_method: bool = Field(False, description="the paper's exact method: no extras")
+    initialization: Literal["grid_path", "random"] | None = None
+    grid_fraction: Annotated[float, Field(ge=0, le=1)] | None = None
+    max_attempts: int | None = Field(None, ge=1, le=20)
+    degree_step: int | None = Field(None, ge=0, le=10)
+    penalty_growth: Annotated[float, Field(ge=1, le=1000, allow_inf_nan=False)] | None = Field(
+        None, description="each restart multiplies the penalty ratio by this (default 3)"
+    )
+    clearance: Annotated[float, Field(ge=0, allow_inf_nan=False)] | None = Field(
+        None, description="search margin from obstacles, map units (default 5 % of a cell)"
+    )
+    bounds_margin: Annotated[float, Field(ge=0, allow_inf_nan=False)] | None = None
+    inflation_radius: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 0.0
+
+
+class KinematicsOptions(Strict):
+    """Differential drive: wheel speeds along the path (Eqs. 6-8, usual form of Eq. 6)."""
+
+    wheel_base: Positive
+    speed: Positive
+    max_wheel_speed: Positive | None = None
+
+
+PAPER_CASE_I: dict[str, Any] = {
+    "map": {"builtin": "paper_fig3"},
+    "start": {"x": 5, "y": 5},
+    "goal": {"x": 155, "y": 155},
+    "optimizer": {"seed": 1},
+}
+PAPER_CASE_II: dict[str, Any] = {
+    "map": {"builtin": "paper_fig3"},
+    "start": {"x": 155, "y": 5},
+    "goal": {"x": 5, "y": 155},
+    "curve": {"control_points": 7},
+    "optimizer": {"algorithm": "improved_pso", "swarm_size": 50, "iterations": 100, "seed": 2},
+    "weights": {"length": 1, "curvature": 10000, "curvature_derivative": 1000, "penalty_ratio": 30},
+}
+
+
+class PlanRequest(Strict):
+    """A planning request. Defaults are the paper's (7 control points, S = 50, 100 iterations)."""
+
+    model_config = ConfigDict(
+        extra="forbid",
+        allow_inf_nan=False,
+        strict=True,
+        json_schema_extra={"examples": [PAPER_CASE_I, PAPER_CASE_II]},
+    )
+
+    map: MapSpec
+    start: Point
+    goal: Point
+    curve: CurveOptions = Field(default_factory=CurveOptions)
+    optimizer: OptimizerOptions = Field(default_factory=OptimizerOptions)
+    weights: Weights = Field(default_factory=Weights)
+    search: SearchOptions = Field(default_factory=SearchOptions)
+    initial_control_points: list[Point] | None = Field(
+        None, min_length=2, description="warm start, e.g. the previous plan's control points"
+    )
+    kinematics: KinematicsOptions | None = None
+    time_budget_s: Positive | None = Field(None, description="stop with the best curve so far")
+
+
+class Cost(BaseModel):
+    """J of Eq. 10 for the returned curve and each of its terms."""
+
+    total: float
+    length: float
+    max_curvature: float
+    max_curvature_derivative: float
+    weighted_length: float
+    weighted_curvature: float
+    weighted_curvature_derivative: float
+    penalty: float
+    infeasible_length: float
+    infeasible_samples: int
+
+
+class Path(BaseModel):
+    """The sampled path: curve parameter, position, arc length and heading (radians)."""
+
+    t: list[float]
+    x: list[float]
+    y: list[float]
+    s: list[float]
+    heading: list[float]
+
+
+class Violation(BaseModel):
+    t_start: float
+    t_end: float
+    cell: int = Field(description="blocked cell number, -1 for the map edge")
+
+
+class Wheels(BaseModel):
+    """Speeds along the path samples (map units per second, rad/s)."""
+
+    speed: list[float]
+    angular_velocity: list[float]
+    left_wheel: list[float]
+    right_wheel: list[float]
+    reduced: list[bool]
+
+
+class PlanResult(BaseModel):
+    """A planned path. ``status`` is the planning outcome; ``feasible`` the exact verdict."""
+
+    status: Literal["succeeded", "infeasible", "stopped", "time_budget_exhausted"]
+    message: str
+    feasible: bool
+    control_points: list[list[float]]
+    path: Path
+    curvature: list[float]
+    curvature_derivative: list[float] = Field(description="d kappa / dt, aligned with path.t")
+    curvature_derivative_ds: list[float] = Field(description="d kappa / ds")
+    cost: Cost
+    violations: list[Violation]
+    min_clearance: float | None = Field(description="distance to the nearest blocked cell")
+    max_curvature: float
+    within_curvature_limit: bool
+    history: list[float] = Field(description="best search cost per iteration")
+    seed: int
+    algorithm: str
+    method: str
+    iterations: int
+    elapsed_s: float
+    attempts: list[AttemptReport]
+    grid_path: list[int]
+    segments: list[list[list[float]]] | None = None
+    joint_curvature_jumps: list[float] | None = None
+    wheels: Wheels | None = None
+
+
+class RequestError(ValueError):
+    """A request that cannot be planned.
+
+    Attributes:
+        field: where the fault is, as the API names it (``body.start``, ``body.map.data``).
+        too_large: True when the request is over a size limit (``limit`` names it), False
+            when it is invalid.
+    """
+
+    def __init__(
+        self,
+        message: str,
+        field: str = "body",
+        *,
+        too_large: bool = False,
+        limit: str | None = None,
+    ) -> None:
+        super().__init__(message)
+        self.field = field
+        self.too_large = too_large
+        self.limit = limit
+
+
+@dataclass(frozen=True)
+class Limits:
+    """The size limits a request is checked against (the service's settings of the same names)."""
+
+    max_cells: int = DEFAULT_MAX_CELLS
+    max_control_points: int = 25
+    max_plan_work: int = 200_000_000
+
+
+@dataclass(frozen=True)
+class PreparedPlan:
+    """A checked request: everything :func:`~planner_core.planner.plan` needs, and its size."""
+
+    grid: GridMap
+    start: tuple[float, float]
+    goal: tuple[float, float]
+    settings: PlanSettings
+    work: int
+
+
+def build_map(spec: MapSpec, max_cells: int = DEFAULT_MAX_CELLS) -> GridMap:
+    """The request's map as a GridMap; RequestError naming the field otherwise."""
+    data = spec.model_dump()
+    try:
+        if "builtin" in data:
+            return BUILTIN_MAPS[data["builtin"]].grid
+        if "occupancy" in data:
+            rows = data["occupancy"]
+            if len(rows) * max((len(r) for r in rows), default=0) > max_cells:
+                raise MapError(f"map has more than {max_cells} cells", "map.cells")
+            return GridMap.from_occupancy(rows, data["cell_size"], max_cells=max_cells)
+        if "info" in data:
+            return GridMap.from_occupancy_grid(
+                data,
+                occupied_threshold=data["occupied_threshold"],
+                unknown_is_blocked=data["unknown_is_blocked"],
+                max_cells=max_cells,
+            )
+        return GridMap.from_blocked_cells(
+            data["width"], data["height"], data["cell_size"], data["blocked"], max_cells=max_cells
+        )
+    except MapError as exc:
+        if exc.field == "map.cells":
+            raise RequestError(
+                str(exc), "body.map", too_large=True, limit=f"max_cells={max_cells}"
+            ) from exc
+        field = "body.map" if exc.field in ("map", "cells") else f"body.map.{exc.field}"
+        raise RequestError(str(exc), field) from exc
+
+
+def plan_settings(request: PlanRequest) -> PlanSettings:
+    """PlanSettings for a request (the paper method when ``search.paper_method``)."""
+    curve, opt, search = request.curve, request.optimizer, request.search
+    base = PlanSettings.paper() if search.paper_method else PlanSettings()
+    overrides: dict[str, Any] = {
+        "method": curve.method,
+        "control_points": curve.control_points,
+        "waypoints": curve.waypoints,
+        "samples": curve.samples,
+        "curvature_derivative": curve.curvature_derivative,
+        "max_curvature": curve.max_curvature,
+        "swarm_size": opt.swarm_size,
+        "iterations": opt.iterations,
+        "algorithm": opt.algorithm,
+        "algorithm_options": dict(opt.options),
+        "seed": opt.seed,
+        "weights": CostWeights(**request.weights.model_dump()),
+        "inflation_radius": search.inflation_radius,
+        "time_budget_s": request.time_budget_s,
+    }
+    if curve.search_samples is not None:
+        overrides["search_samples"] = curve.search_samples
+    optional = ("initialization", "grid_fraction", "max_attempts", "degree_step", "clearance")
+    for name in (*optional, "penalty_growth", "bounds_margin"):
+        value = getattr(search, name)
+        if value is not None:
+            overrides[name] = value
+    if request.initial_control_points is not None:
+        overrides["initial_control_points"] = tuple(
+            (p.x, p.y) for p in request.initial_control_points
+        )
+    return replace(base, **overrides)
+
+
+def plan_work(settings: PlanSettings) -> int:
+    """``swarm_size x iterations x search_samples x pieces x max_attempts``: a plan's size."""
+    pieces = settings.waypoints + 2 if settings.method == "cubic_segments" else 1
+    return (
+        settings.swarm_size
+        * settings.iterations
+        * settings.search_samples
+        * pieces
+        * settings.max_attempts
+    )
+
+
+_FIELD_GROUPS = {
+    "control_points": "curve",
+    "waypoints": "curve",
+    "samples": "curve",
+    "search_samples": "curve",
+    "method": "curve",
+    "swarm_size": "optimizer",
+    "iterations": "optimizer",
+    "algorithm": "optimizer",
+    "algorithm_options": "optimizer",
+}
+
+
+def _settings_field(name: str) -> str:
+    """The request field of a PlanSettings name, as the API names it."""
+    if name in ("start", "goal"):
+        return f"body.{name}"
+    if name == "algorithm_options":
+        return "body.optimizer.options"
+    return f"body.{_FIELD_GROUPS.get(name, 'search')}.{name}"
+
+
+def prepare_plan(request: PlanRequest, limits: Limits | None = None) -> PreparedPlan:
+    """Check a request fully (limits, map, settings, start and goal); RequestError if not."""
+    limits = limits or Limits()
+    settings = plan_settings(request)
+    cap = limits.max_control_points
+    if settings.method == "bezier" and settings.control_points > cap:
+        raise RequestError(
+            f"curve.control_points {settings.control_points} is over the limit of {cap}",
+            "body.curve.control_points",
+            limit=f"max_control_points={cap}",
+        )
+    settings = replace(settings, max_control_points=cap)
+    work = plan_work(settings)
+    if work > limits.max_plan_work:
+        raise RequestError(
+            f"swarm_size x iterations x search_samples x attempts = {work} is over the limit "
+            f"of {limits.max_plan_work}",
+            "body",
+            too_large=True,
+            limit=f"max_plan_work={limits.max_plan_work}",
+        )
+    grid = build_map(request.map, limits.max_cells)
+    start, goal = (request.start.x, request.start.y), (request.goal.x, request.goal.y)
+    try:
+        check_settings(settings, grid)
+        validate_endpoints(grid.inflate(settings.inflation_radius), start, goal)
+    except PlanningError as exc:
+        raise RequestError(str(exc), _settings_field(exc.field)) from exc
+    except MapError as exc:
+        raise RequestError(str(exc), "body.search.inflation_radius") from exc
+    return PreparedPlan(grid, start, goal, settings, work)
+
+
+def _floats(values: Any) -> list[float]:
+    return [float(v) if math.isfinite(v) else 0.0 for v in np.asarray(values, dtype=float)]
+
+
+def plan_result_json(result: PlannedPath, request: PlanRequest) -> dict[str, Any]:
+    """The ``PlanResult`` JSON of a planned path (with wheel speeds if the request asks)."""
+    body: dict[str, Any] = {
+        "status": result.status,
+        "message": result.message,
+        "feasible": result.feasible,
+        "control_points": result.control_points.tolist(),
+        "path": {
+            "t": _floats(result.t),
+            "x": _floats(result.x),
+            "y": _floats(result.y),
+            "s": _floats(result.s),
+            "heading": _floats(result.heading),
+        },
+        "curvature": _floats(result.curvature),
+        "curvature_derivative": _floats(result.curvature_derivative),
+        "curvature_derivative_ds": _floats(result.curvature_derivative_ds),
+        "cost": {k: (v if math.isfinite(v) else 1e308) for k, v in result.cost.items()},
+        "violations": [{"t_start": a, "t_end": b, "cell": c} for a, b, c in result.violations],
+        "min_clearance": result.min_clearance if math.isfinite(result.min_clearance) else None,
+        "max_curvature": result.max_curvature,
+        "within_curvature_limit": result.within_curvature_limit,
+        "history": _floats(result.history),
+        "seed": result.seed,
+        "algorithm": result.algorithm,
+        "method": result.method,
+        "iterations": result.iterations,
+        "elapsed_s": result.elapsed_s,
+        "attempts": [asdict(a) for a in result.attempts],
+        "grid_path": result.grid_path,
+        "segments": None if result.segments is None else result.segments.tolist(),
+        "joint_curvature_jumps": None
+        if result.joint_curvature_jumps is None
+        else _floats(result.joint_curvature_jumps),
+        "wheels": None,
+    }
+    if request.kinematics is not None:
+        k = request.kinematics
+        wheels = wheel_profile(result.curvature, k.wheel_base, k.speed, k.max_wheel_speed)
+        body["wheels"] = {
+            "speed": _floats(wheels.speed),
+            "angular_velocity": _floats(wheels.angular_velocity),
+            "left_wheel": _floats(wheels.left_wheel),
+            "right_wheel": _floats(wheels.right_wheel),
+            "reduced": wheels.reduced.tolist(),
+        }
+    return body
