@@ -2,21 +2,25 @@
 
 ``PlanRequest`` is what a client sends (``POST /v1/plans`` or ``pathplan plan --request``);
 :func:`prepare_plan` checks it fully against the limits and turns it into the map and the
-:class:`~planner_core.planner.PlanSettings` of a :func:`~planner_core.planner.plan` call;
-:func:`plan_result_json` turns the outcome into the ``PlanResult`` JSON. A request that cannot be
-planned raises :class:`RequestError`, which names the field (``body.start``, ...) and says
-whether it is invalid or over a size limit; the service answers it as problem+json, the CLI
-with exit status 2.
+:class:`~planner_core.planner.PlanSettings` of a :func:`~planner_core.planner.plan` call (a
+``{"id": ...}`` map is looked up in the :class:`MapResolver` the caller passes);
+:func:`plan_result_json` turns the outcome into the ``PlanResult`` JSON, with ``null`` where a
+number is not finite (JSON has no infinity). A request that cannot be planned raises
+:class:`RequestError`, which names the field (``body.start``, ...) and says whether it is
+invalid or over a size limit; the service answers it as problem+json, the CLI with exit
+status 2.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import math
 from dataclasses import asdict, dataclass, replace
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, Protocol, get_args, get_origin, get_type_hints
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag
+from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, create_model
 
 from planner_core.cost import CostWeights
 from planner_core.grid_map import BUILTIN_MAPS, DEFAULT_MAX_CELLS, GridMap, MapError
@@ -102,12 +106,28 @@ class RosOccupancyGrid(Strict):
     unknown_is_blocked: bool = True
 
 
+class StoredMap(Strict):
+    """A map stored with ``POST /v1/maps``, by its id (the content hash of the grid)."""
+
+    id: str = Field(pattern=r"^[0-9a-f]{32}$", description="the id POST /v1/maps answered")
+
+
 def _map_kind(value: Any) -> str | None:
     if isinstance(value, BaseModel):
-        tags = {BuiltinMap: "builtin", CellListMap: "cells", OccupancyMap: "occupancy"}
+        tags = {
+            BuiltinMap: "builtin",
+            StoredMap: "stored",
+            CellListMap: "cells",
+            OccupancyMap: "occupancy",
+        }
         return tags.get(type(value), "ros")
     if isinstance(value, dict):
-        for key, tag in (("builtin", "builtin"), ("occupancy", "occupancy"), ("info", "ros")):
+        for key, tag in (
+            ("builtin", "builtin"),
+            ("id", "stored"),
+            ("occupancy", "occupancy"),
+            ("info", "ros"),
+        ):
             if key in value:
                 return tag
         return "cells"
@@ -116,11 +136,20 @@ def _map_kind(value: Any) -> str | None:
 
 MapSpec = Annotated[
     Annotated[BuiltinMap, Tag("builtin")]
+    | Annotated[StoredMap, Tag("stored")]
     | Annotated[CellListMap, Tag("cells")]
     | Annotated[OccupancyMap, Tag("occupancy")]
     | Annotated[RosOccupancyGrid, Tag("ros")],
     Discriminator(_map_kind),
 ]
+
+
+class MapResolver(Protocol):
+    """Where ``{"id": ...}`` maps are looked up (the service's map store)."""
+
+    def grid(self, map_id: str) -> GridMap | None:
+        """The stored map with this id, or None when there is none."""
+        ...
 
 
 class CurveOptions(Strict):
@@ -226,29 +255,73 @@ class PlanRequest(Strict):
     time_budget_s: Positive | None = Field(None, description="stop with the best curve so far")
 
 
-class Cost(BaseModel):
-    """J of Eq. 10 for the returned curve and each of its terms."""
+NOT_FINITE = "null where the value is not finite (an infinite curvature at a cusp, an overflow)"
 
-    total: float
-    length: float
-    max_curvature: float
-    max_curvature_derivative: float
-    weighted_length: float
-    weighted_curvature: float
-    weighted_curvature_derivative: float
-    penalty: float
-    infeasible_length: float
+MaybeFloat = Annotated[float | None, Field(description=NOT_FINITE)]
+Floats = Annotated[list[float | None], Field(description=NOT_FINITE)]
+
+
+def _nullable(hint: Any) -> tuple[Any, bool]:
+    """``hint`` with float replaced by ``float | None`` (recursively); whether it changed."""
+    if hint is float:
+        return float | None, True
+    if get_origin(hint) is list:
+        item, changed = _nullable(get_args(hint)[0])
+        return list[item], changed  # type: ignore[valid-type]
+    if dataclasses.is_dataclass(hint):
+        return finite_or_null(hint), False  # type: ignore[arg-type]
+    return hint, False
+
+
+@functools.cache
+def finite_or_null(source: type[Any]) -> type[BaseModel]:
+    """A response model of dataclass ``source`` whose floats may be null (where not finite).
+
+    Derived from the dataclass's fields, so fields added to it appear in the model too.
+    """
+    hints = get_type_hints(source)
+    definitions: dict[str, Any] = {}
+    for item in dataclasses.fields(source):
+        hint, changed = _nullable(hints[item.name])
+        extra: dict[str, Any] = {"description": NOT_FINITE} if changed else {}
+        if item.default is not dataclasses.MISSING:
+            definitions[item.name] = (hint, Field(item.default, **extra))
+        elif item.default_factory is not dataclasses.MISSING:
+            definitions[item.name] = (hint, Field(default_factory=item.default_factory, **extra))
+        else:
+            definitions[item.name] = (hint, Field(..., **extra))
+    model: type[BaseModel] = create_model(  # type: ignore[call-overload]
+        source.__name__, __doc__=source.__doc__, **definitions
+    )
+    return model
+
+
+Attempt = finite_or_null(AttemptReport)
+
+
+class Cost(BaseModel):
+    """J of Eq. 10 for the returned curve and each of its terms (null where not finite)."""
+
+    total: MaybeFloat
+    length: MaybeFloat
+    max_curvature: MaybeFloat
+    max_curvature_derivative: MaybeFloat
+    weighted_length: MaybeFloat
+    weighted_curvature: MaybeFloat
+    weighted_curvature_derivative: MaybeFloat
+    penalty: MaybeFloat
+    infeasible_length: MaybeFloat
     infeasible_samples: int
 
 
 class Path(BaseModel):
     """The sampled path: curve parameter, position, arc length and heading (radians)."""
 
-    t: list[float]
-    x: list[float]
-    y: list[float]
-    s: list[float]
-    heading: list[float]
+    t: Floats
+    x: Floats
+    y: Floats
+    s: Floats
+    heading: Floats
 
 
 class Violation(BaseModel):
@@ -260,10 +333,10 @@ class Violation(BaseModel):
 class Wheels(BaseModel):
     """Speeds along the path samples (map units per second, rad/s)."""
 
-    speed: list[float]
-    angular_velocity: list[float]
-    left_wheel: list[float]
-    right_wheel: list[float]
+    speed: Floats
+    angular_velocity: Floats
+    left_wheel: Floats
+    right_wheel: Floats
     reduced: list[bool]
 
 
@@ -275,24 +348,26 @@ class PlanResult(BaseModel):
     feasible: bool
     control_points: list[list[float]]
     path: Path
-    curvature: list[float]
-    curvature_derivative: list[float] = Field(description="d kappa / dt, aligned with path.t")
-    curvature_derivative_ds: list[float] = Field(description="d kappa / ds")
+    curvature: Floats
+    curvature_derivative: list[float | None] = Field(
+        description=f"d kappa / dt, aligned with path.t; {NOT_FINITE}"
+    )
+    curvature_derivative_ds: list[float | None] = Field(description=f"d kappa / ds; {NOT_FINITE}")
     cost: Cost
     violations: list[Violation]
     min_clearance: float | None = Field(description="distance to the nearest blocked cell")
-    max_curvature: float
+    max_curvature: MaybeFloat
     within_curvature_limit: bool
-    history: list[float] = Field(description="best search cost per iteration")
+    history: list[float | None] = Field(description=f"best search cost per iteration; {NOT_FINITE}")
     seed: int
     algorithm: str
     method: str
     iterations: int
     elapsed_s: float
-    attempts: list[AttemptReport]
+    attempts: list[Attempt]  # type: ignore[valid-type]
     grid_path: list[int]
     segments: list[list[list[float]]] | None = None
-    joint_curvature_jumps: list[float] | None = None
+    joint_curvature_jumps: Floats | None = None
     wheels: Wheels | None = None
 
 
@@ -339,26 +414,43 @@ class PreparedPlan:
     work: int
 
 
-def build_map(spec: MapSpec, max_cells: int = DEFAULT_MAX_CELLS) -> GridMap:
+def _too_many_cells(cells: int, max_cells: int) -> RequestError:
+    return RequestError(
+        f"map has {cells} cells, over the limit of {max_cells}",
+        "body.map",
+        too_large=True,
+        limit=f"max_cells={max_cells}",
+    )
+
+
+def build_map(
+    spec: MapSpec, max_cells: int = DEFAULT_MAX_CELLS, maps: MapResolver | None = None
+) -> GridMap:
     """The request's map as a GridMap; RequestError naming the field otherwise."""
-    data = spec.model_dump()
+    if isinstance(spec, StoredMap):
+        grid = None if maps is None else maps.grid(spec.id)
+        if grid is None:
+            raise RequestError(f"there is no stored map {spec.id!r}", "body.map.id")
+        if grid.width * grid.height > max_cells:
+            raise _too_many_cells(grid.width * grid.height, max_cells)
+        return grid
     try:
-        if "builtin" in data:
-            return BUILTIN_MAPS[data["builtin"]].grid
-        if "occupancy" in data:
-            rows = data["occupancy"]
+        if isinstance(spec, BuiltinMap):
+            return BUILTIN_MAPS[spec.builtin].grid
+        if isinstance(spec, OccupancyMap):
+            rows = spec.occupancy
             if len(rows) * max((len(r) for r in rows), default=0) > max_cells:
                 raise MapError(f"map has more than {max_cells} cells", "map.cells")
-            return GridMap.from_occupancy(rows, data["cell_size"], max_cells=max_cells)
-        if "info" in data:
+            return GridMap.from_occupancy(rows, spec.cell_size, max_cells=max_cells)
+        if isinstance(spec, RosOccupancyGrid):
             return GridMap.from_occupancy_grid(
-                data,
-                occupied_threshold=data["occupied_threshold"],
-                unknown_is_blocked=data["unknown_is_blocked"],
+                {"info": spec.info.model_dump(), "data": spec.data},
+                occupied_threshold=spec.occupied_threshold,
+                unknown_is_blocked=spec.unknown_is_blocked,
                 max_cells=max_cells,
             )
         return GridMap.from_blocked_cells(
-            data["width"], data["height"], data["cell_size"], data["blocked"], max_cells=max_cells
+            spec.width, spec.height, spec.cell_size, spec.blocked, max_cells=max_cells
         )
     except MapError as exc:
         if exc.field == "map.cells":
@@ -437,8 +529,13 @@ def _settings_field(name: str) -> str:
     return f"body.{_FIELD_GROUPS.get(name, 'search')}.{name}"
 
 
-def prepare_plan(request: PlanRequest, limits: Limits | None = None) -> PreparedPlan:
-    """Check a request fully (limits, map, settings, start and goal); RequestError if not."""
+def prepare_plan(
+    request: PlanRequest, limits: Limits | None = None, maps: MapResolver | None = None
+) -> PreparedPlan:
+    """Check a request fully (limits, map, settings, start and goal); RequestError if not.
+
+    ``maps`` resolves ``{"id": ...}`` maps; without it such a request is refused.
+    """
     limits = limits or Limits()
     settings = plan_settings(request)
     cap = limits.max_control_points
@@ -458,7 +555,7 @@ def prepare_plan(request: PlanRequest, limits: Limits | None = None) -> Prepared
             too_large=True,
             limit=f"max_plan_work={limits.max_plan_work}",
         )
-    grid = build_map(request.map, limits.max_cells)
+    grid = build_map(request.map, limits.max_cells, maps)
     start, goal = (request.start.x, request.start.y), (request.goal.x, request.goal.y)
     try:
         check_settings(settings, grid)
@@ -470,12 +567,34 @@ def prepare_plan(request: PlanRequest, limits: Limits | None = None) -> Prepared
     return PreparedPlan(grid, start, goal, settings, work)
 
 
-def _floats(values: Any) -> list[float]:
-    return [float(v) if math.isfinite(v) else 0.0 for v in np.asarray(values, dtype=float)]
+def _floats(values: Any) -> list[float | None]:
+    array = np.asarray(values, dtype=np.float64)
+    finite = np.isfinite(array)
+    listed: list[float | None] = array.tolist()
+    if not finite.all():
+        for index in np.flatnonzero(~finite).tolist():
+            listed[index] = None
+    return listed
 
 
-def plan_result_json(result: PlannedPath, request: PlanRequest) -> dict[str, Any]:
-    """The ``PlanResult`` JSON of a planned path (with wheel speeds if the request asks)."""
+def json_safe(value: Any) -> Any:
+    """``value`` (dicts, lists, numbers) with every non-finite float replaced by None."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {key: json_safe(item) for key, item in value.items()}
+    if isinstance(value, list | tuple):
+        return [json_safe(item) for item in value]
+    return value
+
+
+def plan_result_json(
+    result: PlannedPath, kinematics: KinematicsOptions | None = None
+) -> dict[str, Any]:
+    """The ``PlanResult`` JSON of a planned path (with wheel speeds given ``kinematics``).
+
+    Numbers that are not finite are sent as null, never replaced by a finite stand-in.
+    """
     body: dict[str, Any] = {
         "status": result.status,
         "message": result.message,
@@ -491,10 +610,10 @@ def plan_result_json(result: PlannedPath, request: PlanRequest) -> dict[str, Any
         "curvature": _floats(result.curvature),
         "curvature_derivative": _floats(result.curvature_derivative),
         "curvature_derivative_ds": _floats(result.curvature_derivative_ds),
-        "cost": {k: (v if math.isfinite(v) else 1e308) for k, v in result.cost.items()},
+        "cost": json_safe(dict(result.cost)),
         "violations": [{"t_start": a, "t_end": b, "cell": c} for a, b, c in result.violations],
         "min_clearance": result.min_clearance if math.isfinite(result.min_clearance) else None,
-        "max_curvature": result.max_curvature,
+        "max_curvature": json_safe(float(result.max_curvature)),
         "within_curvature_limit": result.within_curvature_limit,
         "history": _floats(result.history),
         "seed": result.seed,
@@ -502,7 +621,7 @@ def plan_result_json(result: PlannedPath, request: PlanRequest) -> dict[str, Any
         "method": result.method,
         "iterations": result.iterations,
         "elapsed_s": result.elapsed_s,
-        "attempts": [asdict(a) for a in result.attempts],
+        "attempts": [json_safe(asdict(a)) for a in result.attempts],
         "grid_path": result.grid_path,
         "segments": None if result.segments is None else result.segments.tolist(),
         "joint_curvature_jumps": None
@@ -510,8 +629,8 @@ def plan_result_json(result: PlannedPath, request: PlanRequest) -> dict[str, Any
         else _floats(result.joint_curvature_jumps),
         "wheels": None,
     }
-    if request.kinematics is not None:
-        k = request.kinematics
+    if kinematics is not None:
+        k = kinematics
         wheels = wheel_profile(result.curvature, k.wheel_base, k.speed, k.max_wheel_speed)
         body["wheels"] = {
             "speed": _floats(wheels.speed),

@@ -2,12 +2,18 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict
 from typing import Any
 
 from planner_core.optimize import ALGORITHMS
-from planner_core.schema import Limits, PlanRequest, PreparedPlan, RequestError, prepare_plan
+from planner_core.schema import (
+    Limits,
+    PlanRequest,
+    PreparedPlan,
+    RequestError,
+    json_safe,
+    prepare_plan,
+)
 from planner_core.suite import PAPER_PROTOCOL, QUICK_PRESET, SuiteResult, suite_cells
 from service.models import BenchmarkRequest
 from service.problems import ProblemError
@@ -88,11 +94,6 @@ def benchmark_spec(request: BenchmarkRequest, config: Settings) -> dict[str, Any
 
 
 def benchmark_result_json(result: SuiteResult) -> dict[str, Any]:
-    body = asdict(result)
-    for cell in body["cells"]:
-        cell["finals"] = [v if math.isfinite(v) else 1e308 for v in cell["finals"]]
-        cell["curve"] = [v if math.isfinite(v) else 1e308 for v in cell["curve"]]
-        for key in ("best", "mean", "std"):
-            if not math.isfinite(cell[key]):
-                cell[key] = 1e308
+    """The suite's JSON, with null where a number is not finite."""
+    body: dict[str, Any] = json_safe(asdict(result))
     return body

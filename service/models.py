@@ -11,7 +11,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from planner_core.benchmarks import FUNCTIONS
-from planner_core.schema import AlgorithmName, PlanResult, Point, Strict
+from planner_core.schema import AlgorithmName, PlanResult, Point, Strict, finite_or_null
 from planner_core.suite import SuiteResult
 
 FunctionName = Literal["sphere", "rosenbrock", "penalized_1", "schwefel_2_21"]
@@ -89,10 +89,13 @@ class PlanJob(JobBase):
     result: PlanResult | None = None
 
 
-class BenchmarkJob(JobBase):
-    """A benchmark job; ``result`` once it has succeeded."""
+Suite = finite_or_null(SuiteResult)
 
-    result: SuiteResult | None = None
+
+class BenchmarkJob(JobBase):
+    """A benchmark job; ``result`` once it has succeeded (null where a value is not finite)."""
+
+    result: Suite | None = None  # type: ignore[valid-type]
 
 
 class JobSummary(JobBase):

@@ -112,7 +112,7 @@ def _run_plan(payload: dict[str, Any], report: _Reporter) -> dict[str, Any]:
         },
         final=True,
     )
-    return {"status": "succeeded", "result": plan_result_json(result, request)}
+    return {"status": "succeeded", "result": plan_result_json(result, request.kinematics)}
 
 
 def _run_benchmark(payload: dict[str, Any], report: _Reporter) -> dict[str, Any]:

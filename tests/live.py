@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any, Protocol
 
 import httpx
+from pydantic import TypeAdapter
 
 
 def free_port() -> int:
@@ -116,3 +117,12 @@ def until_running(client: _JobClient, location: str, timeout: float = 60) -> dic
             return job
         time.sleep(0.05)
     raise TimeoutError(location)
+
+
+def assert_matches(model: Any, body: Any) -> None:
+    """``body`` is exactly what ``model`` (a response_model) describes: no field unknown to
+    it, none of another type, nothing it would change."""
+    adapter = TypeAdapter(model)
+    assert adapter.dump_python(adapter.validate_python(body), mode="json", exclude_unset=True) == (
+        body
+    ), f"the JSON does not match {model}"
