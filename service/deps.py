@@ -1,4 +1,4 @@
-"""Dependencies shared by the routers: settings, store, manager, API key, content type."""
+"""Dependencies shared by the routers: settings, store, manager, maps, metrics, API key, JSON."""
 
 from __future__ import annotations
 
@@ -8,6 +8,8 @@ from typing import Annotated
 from fastapi import Depends, Header, Request
 
 from service.jobs import JobManager
+from service.maps import MapCatalogue
+from service.metrics import ServiceMetrics
 from service.problems import ProblemError
 from service.settings import Settings
 from service.store import JobStore
@@ -26,6 +28,16 @@ def get_store(request: Request) -> JobStore:
 def get_manager(request: Request) -> JobManager:
     manager: JobManager = request.app.state.manager
     return manager
+
+
+def get_catalogue(request: Request) -> MapCatalogue:
+    catalogue: MapCatalogue = request.app.state.catalogue
+    return catalogue
+
+
+def get_metrics(request: Request) -> ServiceMetrics:
+    metrics: ServiceMetrics = request.app.state.metrics
+    return metrics
 
 
 def require_api_key(
@@ -64,3 +76,5 @@ def require_json(request: Request) -> None:
 SettingsDep = Annotated[Settings, Depends(get_settings)]
 StoreDep = Annotated[JobStore, Depends(get_store)]
 ManagerDep = Annotated[JobManager, Depends(get_manager)]
+CatalogueDep = Annotated[MapCatalogue, Depends(get_catalogue)]
+MetricsDep = Annotated[ServiceMetrics, Depends(get_metrics)]

@@ -1,17 +1,15 @@
-"""The job manager: a queue in front of a process pool, persisted in the job store.
+"""The job manager: a queue of jobs in front of a backend's workers, persisted in the store.
 
-* At most ``workers`` jobs are in the pool at once; the rest wait in the manager's queue (and
-  in the database, so a restart re-queues them).
-* A worker that dies (killed, out of memory) breaks a ``ProcessPoolExecutor`` for every job
-  in it. The manager tells the job whose worker died (its exit code is not the SIGTERM the
-  pool sends the others while shutting down) from the bystanders: the first is failed with
-  the reason, the others are re-queued, and a new pool is built.
-* A job over the time limit stops itself at its next iteration; one that does not answer
-  within a grace period is killed, and fails with the time limit as its reason.
-* With ``PLANNER_DASK_SCHEDULER`` the executor is a Dask cluster's instead. Progress and
-  cancellation then travel through the scheduler (:mod:`service.channels`) and the manager
-  relays progress into the store; a killed Dask worker makes the scheduler re-run the job on
-  another worker (and fail it with ``KilledWorker`` after repeated deaths).
+* A job is one task (a plan) or one task per cell (a benchmark). The manager hands tasks to the
+  backend while it has room, taking turns between jobs: the next queued job, or the next cell of
+  a benchmark that already runs, in round-robin order. A benchmark thus spreads over every
+  worker, and plans queued meanwhile still get a worker after at most one cell per benchmark.
+* Jobs wait in the database too, so a restart re-queues them; a benchmark's finished cells are
+  kept, so after a restart only its unfinished cells run.
+* A task whose worker died fails its job with the reason; no other task is touched. A job over
+  its time limit stops at its next iteration; a task that does not answer within a grace period
+  is abandoned (its local worker killed), and the job fails with the time limit as its reason.
+* A benchmark's time limit follows its size (:func:`benchmark_time_limit`).
 """
 
 from __future__ import annotations
@@ -19,26 +17,25 @@ from __future__ import annotations
 import asyncio
 import collections
 import contextlib
-import json
 import logging
-import multiprocessing
-import os
-import signal
 import time
-from concurrent.futures import Executor, Future, ProcessPoolExecutor
-from concurrent.futures.process import BrokenProcessPool
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
-from service.channels import DASK, LOCAL, cancel_name, progress_name
+from planner_core.schema import json_safe
+from planner_core.suite import CellResult, CellSpec, SuiteResult
+from service.backend import Backend, Outcome, Task
+from service.metrics import ServiceMetrics
 from service.settings import Settings
-from service.store import TERMINAL, JobRecord, JobStore
-from service.worker import run_job
+from service.specs import BenchmarkSpec, SpecError
+from service.store import TERMINAL, JobStore
 
 log = logging.getLogger("service.jobs")
 
 KILL_GRACE_S = 5.0
 MAX_RUNS = 3
+FLUSH_EVERY_S = 0.2
+LIMIT_MARGIN = 2.0
 
 
 class QueueFull(Exception):
@@ -49,152 +46,180 @@ class NotAccepting(Exception):
     """The service is shutting down."""
 
 
+def benchmark_time_limit(spec: BenchmarkSpec, settings: Settings, workers: int) -> float:
+    """Twice the estimated wall time, at least ``job_timeout_s``, at most the benchmark limit."""
+    estimate = spec.estimated_s(workers, settings.benchmark_rate)
+    return min(settings.benchmark_timeout_s, max(settings.job_timeout_s, LIMIT_MARGIN * estimate))
+
+
 @dataclass
-class _Running:
-    job_id: str
-    future: Future[dict[str, Any]]
-    pool: Executor
+class _Job:
+    """A job that has started: its tasks still to hand over, running, and done."""
+
+    id: str
+    kind: str
+    limit_s: float
     started: float
-    killed_for_timeout: bool = False
+    deadline: float
+    pending: collections.deque[int] = field(default_factory=collections.deque)
+    running: dict[int, Task] = field(default_factory=dict)
+    cells: list[CellSpec] = field(default_factory=list)
+    results: dict[int, dict[str, Any]] = field(default_factory=dict)
+    cell_progress: dict[int, dict[str, Any]] = field(default_factory=dict)
+    spec: dict[str, Any] = field(default_factory=dict)
+    suite: BenchmarkSpec | None = None
+    progress: dict[str, Any] = field(default_factory=dict)
+    cancelling: bool = False
+    ended: bool = False
+    abandoned: set[int] = field(default_factory=set)
 
+    def task(self, index: int | None) -> Task:
+        spec = self.spec if index is None else asdict(self.cells[index])
+        return Task(self.id, index, spec, max(self.deadline - time.monotonic(), 0.0))
 
-@dataclass
-class Metrics:
-    """Counters the /metrics endpoint reports."""
-
-    plan_durations: list[float] = field(default_factory=list)
-    benchmark_durations: list[float] = field(default_factory=list)
-    worker_crashes: int = 0
-    requeued: int = 0
-
-
-def _warm_up() -> int:
-    """Imported in each new worker so the first job does not pay for numpy's import."""
-    import planner_core.planner  # noqa: F401
-
-    return os.getpid()
+    def benchmark_progress(self) -> dict[str, Any]:
+        """Cells done, and every running cell with its iteration (oldest first)."""
+        assert self.suite is not None
+        running = []
+        for index in self.running:
+            cell, report = self.cells[index], self.cell_progress.get(index, {})
+            running.append(
+                {
+                    "algorithm": cell.algorithm,
+                    "function": cell.function,
+                    "iteration": report.get("iteration", 0),
+                    "iterations": report.get("iterations", cell.iterations),
+                    "worker": report.get("worker"),
+                }
+            )
+        first = running[0] if running else None
+        return {
+            "iteration": first["iteration"] if first else 0,
+            "iterations": first["iterations"] if first else self.suite.iterations,
+            "cells_done": len(self.results),
+            "cells": len(self.cells),
+            "running_cells": running,
+        }
 
 
 class JobManager:
-    """Owns the worker pool; the routes call :meth:`submit`, :meth:`cancel` and :meth:`wait`."""
+    """Owns the backend; the routes call :meth:`submit`, :meth:`cancel` and :meth:`wait`."""
 
     def __init__(
-        self, settings: Settings, store: JobStore, executor: Executor | None = None
+        self, settings: Settings, store: JobStore, backend: Backend, metrics: ServiceMetrics
     ) -> None:
         self.settings = settings
         self.store = store
-        self.metrics = Metrics()
+        self.backend = backend
+        self.metrics = metrics
         self.accepting = False
-        self._external_executor = executor
-        self._pool: Executor | None = None
-        self._queue: collections.deque[str] = collections.deque()
-        self._running: dict[str, _Running] = {}
+        self._turns: collections.deque[str] = collections.deque()
+        self._queued: set[str] = set()
+        self._jobs: dict[str, _Job] = {}
         self._events: dict[str, asyncio.Event] = {}
+        self._dirty: set[str] = set()
         self._wake: asyncio.Event | None = None
         self._tasks: list[asyncio.Task[None]] = []
-        self._loop: asyncio.AbstractEventLoop | None = None
-        self._recovering = False
-        self._dask: Any = None
-
-    @property
-    def channel(self) -> str:
-        """How workers report: through the job store, or through the Dask scheduler."""
-        return DASK if self.settings.dask_scheduler else LOCAL
 
     # -- lifecycle ------------------------------------------------------------------------
 
-    def _new_pool(self) -> Executor:
-        if self._external_executor is not None:
-            return self._external_executor
-        if self.settings.dask_scheduler:
-            from distributed import Client
-
-            if self._dask is None:
-                self._dask = Client(self.settings.dask_scheduler, set_as_default=False, timeout=30)
-            executor: Executor = self._dask.get_executor(pure=False)
-            return executor
-        pool = ProcessPoolExecutor(
-            max_workers=self.settings.workers, mp_context=multiprocessing.get_context("spawn")
-        )
-        for _ in range(self.settings.workers):
-            pool.submit(_warm_up)
-        return pool
-
     async def start(self) -> None:
-        self._loop = asyncio.get_running_loop()
         self._wake = asyncio.Event()
-        self._pool = self._new_pool()
-        self._queue.extend(self.store.requeue_unfinished())
+        await self.backend.start(self)
+        for job_id in self.store.requeue_unfinished():
+            self._enqueue(job_id)
         self.accepting = True
         self._tasks = [
             asyncio.create_task(self._dispatch_forever(), name="dispatcher"),
             asyncio.create_task(self._watchdog_forever(), name="watchdog"),
+            asyncio.create_task(self._flush_forever(), name="progress"),
             asyncio.create_task(self._janitor_forever(), name="janitor"),
         ]
-        if self._dask is not None:
-            self._tasks.append(asyncio.create_task(self._relay_forever(), name="relay"))
         self._wake.set()
 
     async def stop(self) -> None:
-        """Stop accepting; let running jobs finish up to the grace period; persist the rest."""
+        """Stop accepting; let running tasks finish up to the grace period; persist the rest."""
         self.accepting = False
         deadline = time.monotonic() + self.settings.shutdown_grace_s
-        while self._running and time.monotonic() < deadline:
+        while self.running_tasks and time.monotonic() < deadline:
             await asyncio.sleep(0.05)
         for task in self._tasks:
             task.cancel()
         for task in self._tasks:
             with contextlib.suppress(asyncio.CancelledError):
                 await task
-        for job_id in list(self._running):
-            self.store.requeue(job_id)
-        self._running.clear()
-        if self._dask is not None:
-            self._dask.close()
-            self._dask = None
-        elif self._pool is not None and self._external_executor is None:
-            _shutdown_pool(self._pool)
-        self._pool = None
+        for job in self._jobs.values():
+            if not job.ended:
+                self.store.requeue(job.id)
+                self.metrics.requeued.inc()
+        self._jobs.clear()
+        await self.backend.stop()
 
     # -- the API's calls ------------------------------------------------------------------
 
     @property
     def queue_depth(self) -> int:
-        return len(self._queue)
+        return len(self._queued)
 
     @property
     def running_count(self) -> int:
-        return len(self._running)
+        """Jobs that have started and not ended."""
+        return sum(not job.ended for job in self._jobs.values())
+
+    @property
+    def running_tasks(self) -> int:
+        return sum(len(job.running) for job in self._jobs.values())
+
+    @property
+    def capacity(self) -> int:
+        return self.backend.capacity()
 
     def submit(
-        self, kind: str, payload: dict[str, Any], idempotency: tuple[str, str] | None = None
-    ) -> tuple[JobRecord, bool]:
-        """Store and queue a job (or return the earlier one for a repeated idempotency key)."""
+        self,
+        kind: str,
+        spec: dict[str, Any],
+        idempotency: tuple[str, str] | None = None,
+        **map_use: Any,
+    ) -> tuple[Any, bool]:
+        """Store and queue a job (or return the earlier one for a repeated idempotency key).
+
+        ``map_use`` is passed to :meth:`JobStore.create` (the job's map id, an inline map).
+        """
         if not self.accepting:
             raise NotAccepting
         if idempotency is not None:
             earlier = self.store.find_idempotent(kind, *idempotency)
             if earlier is not None:
                 return earlier, False
-        if len(self._queue) >= self.settings.max_queued:
+        if len(self._queued) >= self.settings.max_queued:
             raise QueueFull
-        record, created = self.store.create(kind, payload, idempotency)
+        record, created = self.store.create(kind, spec, idempotency, **map_use)
         if created:
-            self._queue.append(record.id)
+            self._enqueue(record.id)
             self._notify()
         return record, created
 
     def cancel(self, job_id: str) -> None:
         """Cancel a queued job now, or ask a running one to stop at its next iteration."""
         self.store.request_cancel(job_id)
-        if self._dask is not None and job_id in self._running:
-            from distributed import Event
-
-            Event(cancel_name(job_id), client=self._dask).set()
-        if job_id in self._queue:
-            self._queue.remove(job_id)
+        if job_id in self._queued:
+            self._queued.discard(job_id)
+            with contextlib.suppress(ValueError):
+                self._turns.remove(job_id)
             if self.store.finish(job_id, "cancelled", error="cancelled on request"):
                 self._terminal(job_id)
+            return
+        job = self._jobs.get(job_id)
+        if job is None or job.ended:
+            return
+        job.cancelling = True
+        job.pending.clear()
+        with contextlib.suppress(ValueError):
+            self._turns.remove(job_id)
+        for task in job.running.values():
+            self.backend.cancel(task)
+        if not job.running:
+            self._end(job, "cancelled", error="cancelled on request")
 
     async def wait(self, job_id: str, timeout: float) -> None:
         """Return when the job is terminal or ``timeout`` seconds have passed."""
@@ -208,13 +233,55 @@ class JobManager:
             await asyncio.wait_for(event.wait(), timeout)
 
     def healthy(self) -> bool:
-        if self._dask is not None:
-            return self.accepting and self._dask.status == "running"
-        pool = self._pool
-        broken = bool(getattr(pool, "_broken", False))
-        return self.accepting and pool is not None and not broken
+        return self.accepting and self.backend.healthy()
+
+    # -- BackendEvents ----------------------------------------------------------------------
+
+    def started(self, task: Task, worker: str, pid: int | None) -> None:
+        job = self._jobs.get(task.job_id)
+        if job is None:
+            return
+        if pid is not None:
+            self.store.set_worker(job.id, pid)
+        if task.cell is not None:
+            job.cell_progress.setdefault(task.cell, {})["worker"] = worker
+            self._dirty.add(job.id)
+
+    def progress(self, task: Task, progress: dict[str, Any]) -> None:
+        job = self._jobs.get(task.job_id)
+        if job is None or job.ended:
+            return
+        if task.cell is None:
+            job.progress = progress
+        else:
+            job.cell_progress.setdefault(task.cell, {}).update(progress)
+        self._dirty.add(job.id)
+
+    def finished(self, task: Task, outcome: Outcome) -> None:
+        job = self._jobs.get(task.job_id)
+        if job is None or job.running.pop(task.cell if task.cell is not None else 0, None) is None:
+            return
+        if outcome.map_cache is not None:
+            self.metrics.map_cache.labels("worker", outcome.map_cache).inc()
+        abandoned = (task.cell or 0) in job.abandoned
+        if job.ended:
+            self._release(job)
+        elif task.cell is None:
+            self._plan_finished(job, outcome, abandoned)
+        else:
+            self._cell_finished(job, task.cell, outcome, abandoned)
+        self._notify()
+
+    def worker_died(self, worker: str, reason: str) -> None:
+        log.warning("%s", reason)
+        self.metrics.worker_crashes.inc()
+        self._notify()
 
     # -- internals --------------------------------------------------------------------------
+
+    def _enqueue(self, job_id: str) -> None:
+        self._queued.add(job_id)
+        self._turns.append(job_id)
 
     def _notify(self) -> None:
         if self._wake is not None:
@@ -233,174 +300,171 @@ class JobManager:
             self._dispatch()
 
     def _dispatch(self) -> None:
-        while (
-            self._queue
-            and len(self._running) < self.settings.workers
-            and self._pool is not None
-            and not self._recovering
-        ):
-            job_id = self._queue.popleft()
-            record = self.store.get(job_id, with_result=False)
-            if record is None or not self.store.mark_running(job_id):
+        """Hand tasks over while the backend has room, one job's turn at a time."""
+        while self._turns and self.accepting and self.running_tasks < self.backend.capacity():
+            job_id = self._turns.popleft()
+            job = self._jobs.get(job_id)
+            if job is None:
+                self._queued.discard(job_id)
+                job = self._activate(job_id)
+                if job is None:
+                    continue
+            if job.ended or not job.pending:
                 continue
-            if record.attempts + 1 > MAX_RUNS:
-                self.store.finish(job_id, "failed", error=f"worker crashed {MAX_RUNS} times")
-                self._terminal(job_id)
+            index = job.pending.popleft()
+            if job.pending:
+                self._turns.append(job_id)
+            task = job.task(None if job.kind == "plan" else index)
+            if task.time_limit_s <= 0:
+                self._end(job, "failed", error=self._limit_reason(job))
                 continue
-            if self._dask is not None:
-                self._publish_empty_progress(job_id)
+            job.running[index] = task
+            self.backend.submit(task)
+
+    def _activate(self, job_id: str) -> _Job | None:
+        """Start a queued job: mark it running and lay out its tasks (None if it cannot run)."""
+        record = self.store.get(job_id, with_result=False)
+        if record is None or not self.store.mark_running(job_id):
+            return None
+        now = time.monotonic()
+        job = _Job(job_id, record.kind, self.settings.job_timeout_s, now, now, spec=record.spec)
+        self._jobs[job_id] = job
+        if record.cancel_requested:
+            self._end(job, "cancelled", error="cancelled on request")
+            return None
+        if record.attempts + 1 > MAX_RUNS:
+            self._end(job, "failed", error=f"started {MAX_RUNS} times without finishing")
+            return None
+        if record.kind == "plan":
+            job.pending.append(0)
+        else:
             try:
-                future = self._pool.submit(
-                    run_job,
-                    job_id,
-                    record.kind,
-                    record.request,
-                    self.store.path,
-                    self.settings.job_timeout_s,
-                    self.channel,
-                )
-            except (BrokenProcessPool, RuntimeError):
-                self.store.requeue(job_id)
-                self._queue.appendleft(job_id)
-                self._schedule_recovery(self._pool)
-                return
-            running = _Running(job_id, future, self._pool, time.monotonic())
-            self._running[job_id] = running
-            future.add_done_callback(
-                lambda f, job_id=job_id: self._loop.call_soon_threadsafe(self._completed, job_id, f)  # type: ignore[union-attr]
-            )
+                job.suite = BenchmarkSpec.from_json(record.spec)
+                job.cells = job.suite.cells()
+            except (SpecError, ValueError) as exc:
+                self._end(job, "failed", error=f"unreadable job spec: {exc}")
+                return None
+            job.limit_s = benchmark_time_limit(job.suite, self.settings, self.capacity)
+            job.results = self.store.finished_cells(job_id)
+            job.pending.extend(i for i in range(len(job.cells)) if i not in job.results)
+            job.progress = job.benchmark_progress()
+            if not job.pending:
+                self._benchmark_succeeded(job)
+                return None
+        job.deadline = now + job.limit_s
+        self._dirty.add(job_id)
+        return job
 
-    def _completed(self, job_id: str, future: Future[dict[str, Any]]) -> None:
-        running = self._running.get(job_id)
-        if running is None or running.future is not future:
-            return
-        try:
-            outcome = future.result()
-        except BrokenProcessPool:
-            self._schedule_recovery(running.pool)
-            return
-        except Exception as exc:  # an error inside the job itself
-            log.exception("job %s raised", job_id)
-            outcome = {"status": "failed", "error": f"{type(exc).__name__}: {exc}"}
-        del self._running[job_id]
-        if self._dask is not None:
-            last = self._read_progress(job_id)
-            if last and "pid" not in last:
-                self.store.set_progress(job_id, last)
-            self._forget(job_id)
-        duration = time.monotonic() - running.started
-        status = outcome["status"]
-        self.store.finish(job_id, status, outcome.get("result"), outcome.get("error"))
-        if status == "succeeded":
-            record = self.store.get(job_id, with_result=False)
-            durations = (
-                self.metrics.plan_durations
-                if record is not None and record.kind == "plan"
-                else self.metrics.benchmark_durations
-            )
-            durations.append(duration)
-        self._terminal(job_id)
-        self._notify()
+    def _plan_finished(self, job: _Job, outcome: Outcome, abandoned: bool) -> None:
+        if outcome.progress:
+            job.progress = outcome.progress
+        if outcome.status == "succeeded":
+            self.metrics.job_duration("plan").observe(time.monotonic() - job.started)
+            self._end(job, "succeeded", result=outcome.result)
+        elif outcome.status == "cancelled":
+            self._end(job, "cancelled", error="cancelled on request")
+        elif outcome.status == "timed_out" or abandoned:
+            self._end(job, "failed", error=self._limit_reason(job, outcome))
+        else:
+            self._end(job, "failed", error=outcome.error)
 
-    def _schedule_recovery(self, pool: Executor) -> None:
-        if self._recovering or pool is not self._pool:
-            return
-        self._recovering = True
-        assert self._loop is not None
-        self._loop.create_task(self._recover(pool))
+    def _cell_finished(self, job: _Job, index: int, outcome: Outcome, abandoned: bool) -> None:
+        job.cell_progress.pop(index, None)
+        cell = job.cells[index]
+        succeeded = outcome.status == "succeeded" and outcome.result is not None
+        if succeeded:
+            assert outcome.result is not None
+            job.results[index] = outcome.result
+            self.store.save_cell(job.id, index, outcome.result)
+            self.metrics.cell_durations.observe(float(outcome.result["elapsed_s"]))
+            self._dirty.add(job.id)
+        if job.cancelling or outcome.status == "cancelled":
+            if not job.running:
+                self._end(job, "cancelled", error="cancelled on request")
+        elif succeeded:
+            if not job.pending and not job.running:
+                self._benchmark_succeeded(job)
+        elif outcome.status == "timed_out" or abandoned:
+            self._end(job, "failed", error=self._limit_reason(job, outcome))
+        else:
+            reason = f"cell {cell.algorithm}/{cell.function}: {outcome.error}"
+            self._end(job, "failed", error=reason)
 
-    async def _recover(self, broken: Executor) -> None:
-        """After a worker died: fail its job, re-queue the bystanders, build a new pool."""
-        await asyncio.sleep(0.3)  # let the pool's own shutdown reap the other workers
-        processes = dict(getattr(broken, "_processes", None) or {})
-        exit_codes = {pid: p.exitcode for pid, p in processes.items()}
-        victims = [r for r in self._running.values() if r.pool is broken]
-        self.metrics.worker_crashes += 1
-        for running in victims:
-            pid = self.store.worker_pid(running.job_id)
-            code = exit_codes.get(pid) if pid is not None else None
-            if running.killed_for_timeout:
-                reason = (
-                    f"job time limit of {self.settings.job_timeout_s:g} s exceeded (worker killed)"
-                )
-            elif pid is not None and code is not None and code != -signal.SIGTERM:
-                reason = f"worker process {pid} died ({_describe_exit(code)})"
-            else:
-                reason = None
-            del self._running[running.job_id]
-            if reason is not None:
-                self.store.finish(running.job_id, "failed", error=reason)
-                self._terminal(running.job_id)
-            else:
-                self.store.requeue(running.job_id)
-                self._queue.appendleft(running.job_id)
-                self.metrics.requeued += 1
-        if self._external_executor is None:
-            _shutdown_pool(broken)
-            self._pool = self._new_pool()
-        self._recovering = False
-        self._notify()
+    def _benchmark_succeeded(self, job: _Job) -> None:
+        assert job.suite is not None
+        spec = job.suite
+        cells = [CellResult(**job.results[i]) for i in range(len(job.cells))]
+        elapsed = time.monotonic() - job.started
+        suite = SuiteResult(
+            cells,
+            spec.swarm_size,
+            spec.dimension,
+            spec.iterations,
+            spec.repetitions,
+            spec.seed,
+            elapsed,
+        )
+        job.progress = {**job.benchmark_progress(), "iteration": spec.iterations}
+        self.metrics.job_duration("benchmark").observe(elapsed)
+        self._end(job, "succeeded", result=json_safe(asdict(suite)))
+
+    def _limit_reason(self, job: _Job, outcome: Outcome | None = None) -> str:
+        reason = f"job time limit of {job.limit_s:g} s exceeded"
+        return reason + (f" ({outcome.error})" if outcome is not None and outcome.error else "")
+
+    def _end(
+        self,
+        job: _Job,
+        status: str,
+        result: dict[str, Any] | None = None,
+        error: str | None = None,
+    ) -> None:
+        """Finish the job in the store now; its tasks still running are told to stop."""
+        job.ended = True
+        job.pending.clear()
+        if job.kind == "benchmark" and job.suite is not None and status != "succeeded":
+            job.progress = {**job.benchmark_progress(), "running_cells": []}
+        progress = json_safe(job.progress) if job.progress else None
+        if self.store.finish(job.id, status, result, error, progress):
+            self._terminal(job.id)
+        for task in job.running.values():
+            self.backend.cancel(task)
+        self._release(job)
+
+    def _release(self, job: _Job) -> None:
+        if not job.running:
+            self._jobs.pop(job.id, None)
+            self._dirty.discard(job.id)
 
     async def _watchdog_forever(self) -> None:
         while True:
             await asyncio.sleep(0.5)
-            limit = self.settings.job_timeout_s + KILL_GRACE_S
             now = time.monotonic()
-            for running in list(self._running.values()):
-                if running.killed_for_timeout or now - running.started <= limit:
+            for job in list(self._jobs.values()):
+                if job.ended or now < job.deadline:
                     continue
-                if self._dask is not None:
-                    self._abandon(running)
+                if not job.running:
+                    self._end(job, "failed", error=self._limit_reason(job))
                     continue
-                pid = self.store.worker_pid(running.job_id)
-                running.killed_for_timeout = True
-                if pid is not None:
-                    log.warning("killing worker %s of overdue job %s", pid, running.job_id)
-                    with contextlib.suppress(ProcessLookupError):
-                        os.kill(pid, signal.SIGKILL)
+                if now < job.deadline + KILL_GRACE_S:
+                    continue
+                for index, task in list(job.running.items()):
+                    if index not in job.abandoned:
+                        job.abandoned.add(index)
+                        self.backend.abandon(task)
 
-    def _abandon(self, running: _Running) -> None:
-        """Dask: a task past the limit cannot be killed from here; fail the job and move on."""
-        from distributed import Event
-
-        Event(cancel_name(running.job_id), client=self._dask).set()
-        del self._running[running.job_id]
-        reason = f"job time limit of {self.settings.job_timeout_s:g} s exceeded"
-        if self.store.finish(running.job_id, "failed", error=reason):
-            self._terminal(running.job_id)
-        self._notify()
-
-    async def _relay_forever(self) -> None:
-        """Dask: copy each running job's progress from the scheduler into the store."""
+    async def _flush_forever(self) -> None:
+        """Write the progress of jobs that moved, a few times a second."""
         while True:
-            await asyncio.sleep(0.2)
-            for job_id in list(self._running):
-                progress = await asyncio.to_thread(self._read_progress, job_id)
-                if progress and "pid" not in progress:
-                    self.store.set_progress(job_id, progress)
-
-    def _publish_empty_progress(self, job_id: str) -> None:
-        """Dask: create the job's progress variable, so reading it never waits."""
-        from distributed import Variable
-
-        Variable(progress_name(job_id), client=self._dask).set("{}")
-
-    def _forget(self, job_id: str) -> None:
-        """Dask: drop a finished job's progress variable from the scheduler."""
-        from distributed import Variable
-
-        with contextlib.suppress(Exception):
-            Variable(progress_name(job_id), client=self._dask).delete()
-
-    def _read_progress(self, job_id: str) -> dict[str, Any] | None:
-        from distributed import Variable
-
-        try:
-            raw = Variable(progress_name(job_id), client=self._dask).get(timeout=0)
-        except Exception:  # not set yet, or the scheduler is briefly unreachable
-            return None
-        value: dict[str, Any] = json.loads(raw)
-        return value
+            await asyncio.sleep(FLUSH_EVERY_S)
+            for job_id in list(self._dirty):
+                self._dirty.discard(job_id)
+                job = self._jobs.get(job_id)
+                if job is None or job.ended:
+                    continue
+                if job.kind == "benchmark":
+                    job.progress = job.benchmark_progress()
+                self.store.set_progress(job_id, json_safe(job.progress))
 
     async def _janitor_forever(self) -> None:
         while True:
@@ -408,20 +472,3 @@ class JobManager:
             if removed:
                 log.info("removed %d finished jobs past retention", removed)
             await asyncio.sleep(60.0)
-
-
-def _describe_exit(code: int) -> str:
-    if code < 0:
-        try:
-            return f"killed by {signal.Signals(-code).name}"
-        except ValueError:
-            return f"killed by signal {-code}"
-    return f"exit code {code}"
-
-
-def _shutdown_pool(pool: Executor) -> None:
-    processes = list((getattr(pool, "_processes", None) or {}).values())
-    pool.shutdown(wait=False, cancel_futures=True)
-    for process in processes:
-        with contextlib.suppress(Exception):
-            process.kill()

@@ -11,9 +11,11 @@ from fastapi import FastAPI, Request, Response
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from service import problems
+from service.backend import Backend
 from service.jobs import JobManager
-from service.metrics import record_request
-from service.routes import benchmarks, meta, plans
+from service.maps import MapCatalogue
+from service.metrics import ServiceMetrics
+from service.routes import benchmarks, maps, meta, plans
 from service.settings import Settings
 from service.store import JobStore
 
@@ -23,8 +25,12 @@ whose control points an improved particle swarm optimiser (adaptive fractional-o
 velocity) places to minimise length + max |curvature| + max |curvature derivative| on a grid
 map (Song, Wang & Zou). Plans and benchmark runs are jobs: POST queues one (202 + Location),
 GET reads it (``?wait=`` long-polls), DELETE cancels it, ``/events`` streams its progress.
-Errors are RFC 9457 ``application/problem+json``.
+Maps can be stored once (``POST /v1/maps``) and planned on by id. Numbers that are not finite
+are sent as ``null``. Errors are RFC 9457 ``application/problem+json``.
 """
+
+
+ROUTERS = (plans.router, benchmarks.router, maps.router, meta.catalogue, meta.operations)
 
 
 class BodyLimit:
@@ -72,16 +78,30 @@ class _TooLarge(Exception):
     pass
 
 
-def create_app(settings: Settings | None = None, executor: Any = None) -> FastAPI:
-    """Build the app; ``executor`` replaces the process pool (tests, Dask)."""
+def make_backend(settings: Settings, store: JobStore) -> Backend:
+    """The executor backend the settings name: a Dask cluster, or local worker processes."""
+    if settings.dask_scheduler:
+        from service.dask_pool import DaskBackend
+
+        return DaskBackend(settings.dask_scheduler, settings.map_cache_bytes, store.grid)
+    from service.process_pool import ProcessBackend
+
+    return ProcessBackend(settings.workers, settings.db, settings.map_cache_bytes)
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    """Build the app (its store, job manager and workers start with the lifespan)."""
     settings = settings or Settings()
     logging.basicConfig(level=settings.log_level.upper())
+    metrics = ServiceMetrics()
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         store = JobStore(settings.db)
-        manager = JobManager(settings, store, executor)
-        app.state.settings, app.state.store, app.state.manager = settings, store, manager
+        manager = JobManager(settings, store, make_backend(settings, store), metrics)
+        app.state.store, app.state.manager = store, manager
+        app.state.catalogue = MapCatalogue(store, settings.map_cache_bytes, metrics)
+        metrics.watch(store, manager)
         await manager.start()
         try:
             yield
@@ -97,11 +117,12 @@ def create_app(settings: Settings | None = None, executor: Any = None) -> FastAP
         openapi_tags=[
             {"name": "plans", "description": "Smooth path planning jobs"},
             {"name": "benchmarks", "description": "The paper's Table II benchmark suite as jobs"},
-            {"name": "catalogue", "description": "Built-in maps and the optimiser registry"},
+            {"name": "maps", "description": "Built-in maps, and maps stored to plan on by id"},
+            {"name": "catalogue", "description": "The optimiser registry"},
             {"name": "operations", "description": "Health, readiness and metrics"},
         ],
     )
-    app.state.settings = settings
+    app.state.settings, app.state.metrics = settings, metrics
     problems.install(app)
 
     @app.middleware("http")
@@ -109,15 +130,13 @@ def create_app(settings: Settings | None = None, executor: Any = None) -> FastAP
         request: Request, call_next: Callable[[Request], Awaitable[Response]]
     ) -> Response:
         response = await call_next(request)
-        route = request.scope.get("route")
-        record_request(request.method, getattr(route, "path", "unmatched"), response.status_code)
+        route = getattr(request.scope.get("route"), "path", "unmatched")
+        metrics.requests.labels(request.method, route, str(response.status_code)).inc()
         return response
 
     app.add_middleware(BodyLimit, limit=settings.max_body_bytes)
-    app.include_router(plans.router)
-    app.include_router(benchmarks.router)
-    app.include_router(meta.catalogue)
-    app.include_router(meta.operations)
+    for router in ROUTERS:
+        app.include_router(router)
     app.openapi = lambda: _openapi(app)  # type: ignore[method-assign]
     return app
 

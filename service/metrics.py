@@ -1,69 +1,118 @@
-"""Prometheus text exposition, written by hand (no client library needed for this much)."""
+"""Prometheus metrics with ``prometheus-client``: one registry per app.
+
+Everything is counted in the API process: workers report what they did (a map cache hit or
+miss, a cell's duration) with their task's outcome, so no multiprocess collection is needed,
+and it works the same when the workers are on a Dask cluster. Gauges of the queue, the
+workers and the stored jobs are read when ``/metrics`` is scraped.
+"""
 
 from __future__ import annotations
 
-from collections import Counter
+from collections.abc import Iterator
 from typing import TYPE_CHECKING
+
+from prometheus_client import (
+    CollectorRegistry,
+    Counter,
+    Histogram,
+    disable_created_metrics,
+    generate_latest,
+)
+from prometheus_client.core import GaugeMetricFamily, Metric
+from prometheus_client.registry import Collector
 
 if TYPE_CHECKING:
     from service.jobs import JobManager
     from service.store import JobStore
 
-BUCKETS = (0.05, 0.1, 0.25, 0.5, 1.0, 2.5, 5.0, 10.0, 30.0, 60.0, 300.0)
-
-requests: Counter[tuple[str, str, int]] = Counter()
+BUCKETS = (0.05, 0.1, 0.25, 0.5, 1.0, 2.5, 5.0, 10.0, 30.0, 60.0, 300.0, 900.0, 3600.0)
 
 
-def record_request(method: str, route: str, status: int) -> None:
-    requests[(method, route, status)] += 1
+class ServiceMetrics:
+    """The service's counters and histograms, and the collector of its state gauges."""
+
+    def __init__(self) -> None:
+        disable_created_metrics()  # no *_created series: they double the output for nothing
+        self.registry = CollectorRegistry()
+        registry = self.registry
+        self.requests = Counter(
+            "pathplan_http_requests",
+            "HTTP requests by method, route and status.",
+            ["method", "route", "status"],
+            registry=registry,
+        )
+        self.worker_crashes = Counter(
+            "pathplan_worker_crashes",
+            "Worker processes that died without the service stopping them.",
+            registry=registry,
+        )
+        self.requeued = Counter(
+            "pathplan_jobs_requeued",
+            "Running jobs put back in the queue at shutdown (they resume at the next start).",
+            registry=registry,
+        )
+        self.plan_durations = Histogram(
+            "pathplan_plan_duration_seconds",
+            "Wall time of succeeded plan jobs, from their start on a worker.",
+            buckets=BUCKETS,
+            registry=registry,
+        )
+        self.benchmark_durations = Histogram(
+            "pathplan_benchmark_duration_seconds",
+            "Wall time of succeeded benchmark jobs, from their first cell's start.",
+            buckets=BUCKETS,
+            registry=registry,
+        )
+        self.cell_durations = Histogram(
+            "pathplan_benchmark_cell_duration_seconds",
+            "Run time of benchmark cells on their worker.",
+            buckets=BUCKETS,
+            registry=registry,
+        )
+        self.map_cache = Counter(
+            "pathplan_map_cache_lookups",
+            "Stored-map grid lookups by process (api, worker) and result (hit, miss).",
+            ["process", "result"],
+            registry=registry,
+        )
+
+    def job_duration(self, kind: str) -> Histogram:
+        return self.plan_durations if kind == "plan" else self.benchmark_durations
+
+    def watch(self, store: JobStore, manager: JobManager) -> None:
+        """Report the queue, the workers and the stored jobs and maps at every scrape."""
+        self.registry.register(_StateCollector(store, manager))
+
+    def render(self) -> bytes:
+        return generate_latest(self.registry)
 
 
-def _histogram(name: str, help_text: str, values: list[float]) -> list[str]:
-    lines = [f"# HELP {name} {help_text}", f"# TYPE {name} histogram"]
-    for bound in BUCKETS:
-        lines.append(f'{name}_bucket{{le="{bound}"}} {sum(v <= bound for v in values)}')
-    lines.append(f'{name}_bucket{{le="+Inf"}} {len(values)}')
-    lines.append(f"{name}_sum {sum(values):.6f}")
-    lines.append(f"{name}_count {len(values)}")
-    return lines
+class _StateCollector(Collector):
+    def __init__(self, store: JobStore, manager: JobManager) -> None:
+        self.store, self.manager = store, manager
 
-
-def render(store: JobStore, manager: JobManager) -> str:
-    lines = [
-        "# HELP pathplan_http_requests_total HTTP requests by method, route and status.",
-        "# TYPE pathplan_http_requests_total counter",
-    ]
-    for (method, route, status), count in sorted(requests.items()):
-        labels = f'method="{method}",route="{route}",status="{status}"'
-        lines.append(f"pathplan_http_requests_total{{{labels}}} {count}")
-    lines += [
-        "# HELP pathplan_queue_depth Jobs waiting for a worker.",
-        "# TYPE pathplan_queue_depth gauge",
-        f"pathplan_queue_depth {manager.queue_depth}",
-        "# HELP pathplan_jobs_running Jobs in the worker pool.",
-        "# TYPE pathplan_jobs_running gauge",
-        f"pathplan_jobs_running {manager.running_count}",
-        "# HELP pathplan_jobs Stored jobs by kind and status.",
-        "# TYPE pathplan_jobs gauge",
-    ]
-    for (kind, status), count in sorted(store.counts().items()):
-        lines.append(f'pathplan_jobs{{kind="{kind}",status="{status}"}} {count}')
-    lines += [
-        "# HELP pathplan_worker_crashes_total Worker processes that died under a job.",
-        "# TYPE pathplan_worker_crashes_total counter",
-        f"pathplan_worker_crashes_total {manager.metrics.worker_crashes}",
-        "# HELP pathplan_jobs_requeued_total Jobs re-queued after another job's worker died.",
-        "# TYPE pathplan_jobs_requeued_total counter",
-        f"pathplan_jobs_requeued_total {manager.metrics.requeued}",
-    ]
-    lines += _histogram(
-        "pathplan_plan_duration_seconds",
-        "Wall time of succeeded plan jobs in the pool.",
-        manager.metrics.plan_durations,
-    )
-    lines += _histogram(
-        "pathplan_benchmark_duration_seconds",
-        "Wall time of succeeded benchmark jobs in the pool.",
-        manager.metrics.benchmark_durations,
-    )
-    return "\n".join(lines) + "\n"
+    def collect(self) -> Iterator[Metric]:
+        manager = self.manager
+        yield GaugeMetricFamily(
+            "pathplan_queue_depth", "Jobs waiting to start.", value=manager.queue_depth
+        )
+        yield GaugeMetricFamily(
+            "pathplan_jobs_running", "Jobs started and not ended.", value=manager.running_count
+        )
+        yield GaugeMetricFamily(
+            "pathplan_tasks_running",
+            "Tasks (plans, benchmark cells) on the workers.",
+            value=manager.running_tasks,
+        )
+        yield GaugeMetricFamily(
+            "pathplan_workers", "Tasks the workers can run at once.", value=manager.capacity
+        )
+        jobs = GaugeMetricFamily(
+            "pathplan_jobs", "Stored jobs by kind and status.", labels=["kind", "status"]
+        )
+        for (kind, status), count in sorted(self.store.counts().items()):
+            jobs.add_metric([kind, status], count)
+        yield jobs
+        yield GaugeMetricFamily(
+            "pathplan_stored_maps", "Maps stored with POST /v1/maps.", value=self.store.map_count()
+        )

@@ -6,12 +6,21 @@ so the CLI and the API share it; this module adds what only the service has.
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, field_validator
 
 from planner_core.benchmarks import FUNCTIONS
-from planner_core.schema import AlgorithmName, PlanResult, Point, Strict, finite_or_null
+from planner_core.schema import (
+    AlgorithmName,
+    CellListMap,
+    OccupancyMap,
+    PlanResult,
+    Point,
+    RosOccupancyGrid,
+    Strict,
+    finite_or_null,
+)
 from planner_core.suite import SuiteResult
 
 FunctionName = Literal["sphere", "rosenbrock", "penalized_1", "schwefel_2_21"]
@@ -55,8 +64,18 @@ class BenchmarkRequest(Strict):
         return value
 
 
+class RunningCell(BaseModel):
+    """A benchmark cell on a worker."""
+
+    algorithm: str
+    function: str
+    iteration: int
+    iterations: int
+    worker: str | None = Field(None, description="the worker running it (pid, Dask address)")
+
+
 class Progress(BaseModel):
-    """Where a running job is."""
+    """Where a running job is; a benchmark's ``iteration`` is its oldest running cell's."""
 
     iteration: int = 0
     iterations: int = 0
@@ -65,6 +84,9 @@ class Progress(BaseModel):
     attempts: int | None = None
     cells_done: int | None = None
     cells: int | None = None
+    running_cells: list[RunningCell] | None = Field(
+        None, description="benchmarks: the cells running now, oldest first"
+    )
 
 
 class JobError(BaseModel):
@@ -121,9 +143,27 @@ class ValidatedPlan(BaseModel):
 
 
 class ValidatedBenchmark(BaseModel):
+    """The normalised request, its size, and its estimated and allowed wall time."""
+
     request: dict[str, Any]
     cells: int
     work: int
+    estimated_s: float = Field(description="on the workers there are now")
+    time_limit_s: float = Field(description="the job fails when it runs longer")
+
+
+def _upload_kind(value: Any) -> str:
+    if isinstance(value, dict):
+        return "occupancy" if "occupancy" in value else "ros" if "info" in value else "cells"
+    return "cells"
+
+
+MapUpload = Annotated[
+    Annotated[CellListMap, Tag("cells")]
+    | Annotated[OccupancyMap, Tag("occupancy")]
+    | Annotated[RosOccupancyGrid, Tag("ros")],
+    Discriminator(_upload_kind),
+]
 
 
 class MapCase(BaseModel):
@@ -132,13 +172,29 @@ class MapCase(BaseModel):
 
 
 class MapInfo(BaseModel):
-    name: str
+    """A built-in or a stored map; ``map`` is what a plan request puts in its ``map`` field."""
+
+    kind: Literal["builtin", "stored"]
+    map: dict[str, str] = Field(description='{"builtin": name} or {"id": id}')
+    id: str | None = Field(None, description="stored maps: the content hash of the grid")
+    name: str | None
     description: str
     width: int
     height: int
     cell_size: float
-    blocked: list[int]
-    cases: dict[str, MapCase]
+    origin: Point
+    blocked_cells: int
+    blocked: list[int] | None = Field(
+        None, description="built-in maps: the blocked cell numbers (Eq. 9)"
+    )
+    cases: dict[str, MapCase] = Field(
+        default_factory=dict, description="built-in maps: reference start and goal"
+    )
+    source: str | None = Field(
+        None, description="stored maps: the form it came in (cells, occupancy, ros, map_server)"
+    )
+    bytes: int | None = Field(None, description="stored maps: size of the stored grid")
+    created_at: float | None = None
 
 
 class AlgorithmInfo(BaseModel):

@@ -33,5 +33,21 @@ class Settings(BaseSettings):
     max_benchmark_work: int = Field(
         20 * 20 * 20000 * 50 * 24, ge=1, description="limit on S x D x iterations x reps x cells"
     )
+    benchmark_timeout_s: float = Field(
+        3600.0,
+        gt=0,
+        description="longest a benchmark job may run; one estimated to need more is refused",
+    )
+    benchmark_rate: float = Field(
+        1.0e7,
+        gt=0,
+        description="the estimate's speed: S x D x iterations x repetitions per worker-second",
+    )
+    max_stored_maps: int = Field(1000, ge=1, description="most maps POST /v1/maps may store")
+    map_cache_bytes: int = Field(
+        256 * 1024 * 1024,
+        ge=0,
+        description="per process: grids and their derived fields kept in memory, by map id",
+    )
     max_body_bytes: int = Field(16 * 1024 * 1024, ge=1024, description="largest request body")
     shutdown_grace_s: float = Field(10.0, ge=0, description="wait for running jobs at shutdown")

@@ -1,11 +1,18 @@
-"""The SQLite job store (stdlib sqlite3, WAL): jobs, results and idempotency keys.
+"""The SQLite store (stdlib sqlite3, WAL): jobs, their finished benchmark cells, stored maps.
 
-The API process and the worker processes open their own connections; workers only write a
-job's ``progress`` and ``started_at`` and read its ``cancel_requested`` flag.
+Only the API process writes. Local worker processes open their own read-only connection to
+load a map's grid (:func:`read_grid`) when their cache does not hold it; Dask workers get the
+grid with the task instead.
+
+A job's ``spec`` is what the worker consumes (:mod:`service.specs`); a plan's map is stored
+once in ``maps`` and the spec refers to it by id, also for an inline map. A map row is
+``listed`` when a client stored it with ``POST /v1/maps``; unlisted rows (inline maps, deleted
+maps) stay while an unfinished job refers to them and are purged after.
 """
 
 from __future__ import annotations
 
+import builtins
 import json
 import sqlite3
 import threading
@@ -15,6 +22,8 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
+
+from service.maps import EncodedGrid
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS jobs (
@@ -42,9 +51,32 @@ CREATE TABLE IF NOT EXISTS idempotency (
     created_at REAL NOT NULL,
     PRIMARY KEY (key, kind)
 );
+CREATE TABLE IF NOT EXISTS cell_results (
+    job_id TEXT NOT NULL,
+    cell INTEGER NOT NULL,
+    result TEXT NOT NULL,
+    PRIMARY KEY (job_id, cell)
+);
+CREATE TABLE IF NOT EXISTS maps (
+    id TEXT PRIMARY KEY,
+    name TEXT,
+    source TEXT NOT NULL,
+    width INTEGER NOT NULL,
+    height INTEGER NOT NULL,
+    cell_size REAL NOT NULL,
+    origin_x REAL NOT NULL,
+    origin_y REAL NOT NULL,
+    blocked_cells INTEGER NOT NULL,
+    bits BLOB NOT NULL,
+    created_at REAL NOT NULL,
+    listed INTEGER NOT NULL DEFAULT 0
+);
 """
+# Columns added since the first release of the schema (a database from then is upgraded).
+ADDED_COLUMNS = {"map_id": "TEXT", "version": "INTEGER NOT NULL DEFAULT 0"}
 
 TERMINAL = ("succeeded", "failed", "cancelled")
+UNFINISHED = "('queued', 'running')"
 
 
 def connect(path: str) -> sqlite3.Connection:
@@ -57,14 +89,31 @@ def connect(path: str) -> sqlite3.Connection:
     return connection
 
 
+def read_grid(connection: sqlite3.Connection, map_id: str) -> EncodedGrid | None:
+    """A stored map's grid, listed or not (what a worker needs to run a queued job)."""
+    row = connection.execute(
+        "SELECT width, height, cell_size, origin_x, origin_y, bits FROM maps WHERE id = ?",
+        (map_id,),
+    ).fetchone()
+    if row is None:
+        return None
+    return EncodedGrid(
+        row["width"],
+        row["height"],
+        row["cell_size"],
+        (row["origin_x"], row["origin_y"]),
+        bytes(row["bits"]),
+    )
+
+
 @dataclass
 class JobRecord:
-    """One row of ``jobs``, with JSON columns decoded."""
+    """One row of ``jobs``, with JSON columns decoded (``spec`` is the worker's job spec)."""
 
     id: str
     kind: str
     status: str
-    request: dict[str, Any]
+    spec: dict[str, Any]
     result: dict[str, Any] | None
     error: str | None
     progress: dict[str, Any]
@@ -73,6 +122,7 @@ class JobRecord:
     finished_at: float | None
     cancel_requested: bool
     attempts: int
+    version: int
 
     @classmethod
     def from_row(cls, row: sqlite3.Row, with_result: bool = True) -> JobRecord:
@@ -80,7 +130,7 @@ class JobRecord:
             id=row["id"],
             kind=row["kind"],
             status=row["status"],
-            request=json.loads(row["request"]),
+            spec=json.loads(row["request"]),
             result=json.loads(row["result"]) if with_result and row["result"] else None,
             error=row["error"],
             progress=json.loads(row["progress"] or "{}"),
@@ -89,21 +139,72 @@ class JobRecord:
             finished_at=row["finished_at"],
             cancel_requested=bool(row["cancel_requested"]),
             attempts=row["attempts"],
+            version=row["version"],
         )
+
+
+@dataclass(frozen=True)
+class MapRecord:
+    """A stored map's metadata (its grid stays in the database)."""
+
+    id: str
+    name: str | None
+    source: str
+    width: int
+    height: int
+    cell_size: float
+    origin: tuple[float, float]
+    blocked_cells: int
+    bytes: int
+    created_at: float
+
+    @classmethod
+    def from_row(cls, row: sqlite3.Row) -> MapRecord:
+        return cls(
+            id=row["id"],
+            name=row["name"],
+            source=row["source"],
+            width=row["width"],
+            height=row["height"],
+            cell_size=row["cell_size"],
+            origin=(row["origin_x"], row["origin_y"]),
+            blocked_cells=row["blocked_cells"],
+            bytes=row["size"],
+            created_at=row["created_at"],
+        )
+
+
+MAP_COLUMNS = (
+    "id, name, source, width, height, cell_size, origin_x, origin_y, blocked_cells, "
+    "length(bits) AS size, created_at"
+)
 
 
 class IdempotencyConflict(Exception):
     """The key was used before with a different request body."""
 
 
+class MapGone(Exception):
+    """The job's stored map was deleted (or never stored)."""
+
+
+class MapStoreFull(Exception):
+    """``max_stored_maps`` maps are stored already."""
+
+
 class JobStore:
-    """Thread-safe access to the job database from the API process."""
+    """Thread-safe access to the database from the API process."""
 
     def __init__(self, path: str) -> None:
         self.path = path
         self._lock = threading.Lock()
         self._db = connect(path)
         self._db.executescript(SCHEMA)
+        present = {row["name"] for row in self._db.execute("PRAGMA table_info(jobs)")}
+        for name, declaration in ADDED_COLUMNS.items():
+            if name not in present:
+                self._db.execute(f"ALTER TABLE jobs ADD COLUMN {name} {declaration}")
+        self._db.execute("CREATE INDEX IF NOT EXISTS jobs_map ON jobs (map_id)")
 
     def close(self) -> None:
         with self._lock:
@@ -120,15 +221,21 @@ class JobStore:
                 raise
             self._db.execute("COMMIT")
 
+    # -- jobs -------------------------------------------------------------------------------
+
     def create(
         self,
         kind: str,
-        request: dict[str, Any],
+        spec: dict[str, Any],
         idempotency: tuple[str, str] | None = None,
+        map_id: str | None = None,
+        inline_map: EncodedGrid | None = None,
     ) -> tuple[JobRecord, bool]:
         """Insert a queued job; with an idempotency ``(key, body_hash)``, reuse the earlier one.
 
-        Returns the job and whether it was created now.
+        ``map_id`` names the stored map the job plans on (MapGone when it is not listed);
+        an ``inline_map`` is stored (unlisted) in the same transaction. Returns the job and
+        whether it was created now.
         """
         now = time.time()
         with self._transaction() as db:
@@ -146,11 +253,17 @@ class JobStore:
                     ).fetchone()
                     if existing is not None:
                         return JobRecord.from_row(existing), False
+            if inline_map is not None:
+                _insert_map(db, inline_map, None, "inline", now, listed=False)
+            elif map_id is not None:
+                listed = db.execute("SELECT listed FROM maps WHERE id = ?", (map_id,)).fetchone()
+                if listed is None or not listed[0]:
+                    raise MapGone(map_id)
             job_id = uuid.uuid4().hex
             db.execute(
-                "INSERT INTO jobs (id, kind, status, request, created_at) "
-                "VALUES (?, ?, 'queued', ?, ?)",
-                (job_id, kind, json.dumps(request), now),
+                "INSERT INTO jobs (id, kind, status, request, created_at, map_id) "
+                "VALUES (?, ?, 'queued', ?, ?, ?)",
+                (job_id, kind, json.dumps(spec), now, map_id),
             )
             if idempotency is not None:
                 db.execute(
@@ -203,39 +316,33 @@ class JobStore:
             ).fetchall()
         return {(r[0], r[1]): int(r[2]) for r in rows}
 
-    def ids_with_status(self, *statuses: str) -> list[str]:
-        marks = ",".join("?" for _ in statuses)
-        with self._lock:
-            rows = self._db.execute(
-                f"SELECT id FROM jobs WHERE status IN ({marks}) ORDER BY seq", statuses
-            ).fetchall()
-        return [r[0] for r in rows]
-
-    def requeue_unfinished(self) -> list[str]:
+    def requeue_unfinished(self) -> builtins.list[str]:
         """At start-up: jobs left queued or running become queued again, in their order."""
         with self._transaction() as db:
             db.execute(
                 "UPDATE jobs SET status = 'queued', progress = '{}', worker_pid = NULL, "
-                "started_at = NULL WHERE status IN ('queued', 'running')"
+                "started_at = NULL, version = version + 1 WHERE status IN " + UNFINISHED
             )
             rows = db.execute("SELECT id FROM jobs WHERE status = 'queued' ORDER BY seq").fetchall()
+            _purge_maps(db)
         return [r[0] for r in rows]
 
     def mark_running(self, job_id: str) -> bool:
         """Queued to running; False when the job is no longer queued (cancelled meanwhile)."""
         with self._transaction() as db:
             changed = db.execute(
-                "UPDATE jobs SET status = 'running', started_at = ?, attempts = attempts + 1 "
-                "WHERE id = ? AND status = 'queued'",
+                "UPDATE jobs SET status = 'running', started_at = ?, attempts = attempts + 1, "
+                "version = version + 1 WHERE id = ? AND status = 'queued'",
                 (time.time(), job_id),
             ).rowcount
         return bool(changed)
 
     def requeue(self, job_id: str) -> None:
+        """Running back to queued (shutdown); finished benchmark cells are kept."""
         with self._transaction() as db:
             db.execute(
-                "UPDATE jobs SET status = 'queued', worker_pid = NULL, progress = '{}' "
-                "WHERE id = ? AND status = 'running'",
+                "UPDATE jobs SET status = 'queued', worker_pid = NULL, progress = '{}', "
+                "version = version + 1 WHERE id = ? AND status = 'running'",
                 (job_id,),
             )
 
@@ -245,20 +352,25 @@ class JobStore:
         status: str,
         result: dict[str, Any] | None = None,
         error: str | None = None,
+        progress: dict[str, Any] | None = None,
     ) -> bool:
-        """Running/queued to a terminal state; False when already terminal."""
+        """Running/queued to a terminal state (with the final progress); False when ended."""
         with self._transaction() as db:
             changed = db.execute(
-                "UPDATE jobs SET status = ?, result = ?, error = ?, finished_at = ? "
-                "WHERE id = ? AND status IN ('queued', 'running')",
+                "UPDATE jobs SET status = ?, result = ?, error = ?, finished_at = ?, "
+                "progress = COALESCE(?, progress), version = version + 1 "
+                "WHERE id = ? AND status IN " + UNFINISHED,
                 (
                     status,
                     None if result is None else json.dumps(result),
                     error,
                     time.time(),
+                    None if progress is None else json.dumps(progress),
                     job_id,
                 ),
             ).rowcount
+            db.execute("DELETE FROM cell_results WHERE job_id = ?", (job_id,))
+            _purge_maps(db)
         return bool(changed)
 
     def request_cancel(self, job_id: str) -> None:
@@ -266,17 +378,33 @@ class JobStore:
             db.execute("UPDATE jobs SET cancel_requested = 1 WHERE id = ?", (job_id,))
 
     def set_progress(self, job_id: str, progress: dict[str, Any]) -> None:
-        """Progress relayed by the manager (for workers that cannot reach the database)."""
+        """A running job's latest progress, as the job manager aggregates it."""
         with self._transaction() as db:
             db.execute(
-                "UPDATE jobs SET progress = ? WHERE id = ? AND status = 'running'",
+                "UPDATE jobs SET progress = ?, version = version + 1 "
+                "WHERE id = ? AND status = 'running'",
                 (json.dumps(progress), job_id),
             )
 
-    def worker_pid(self, job_id: str) -> int | None:
+    def set_worker(self, job_id: str, pid: int | None) -> None:
+        """The process id of the worker that last started a task of the job."""
+        with self._transaction() as db:
+            db.execute("UPDATE jobs SET worker_pid = ? WHERE id = ?", (pid, job_id))
+
+    def save_cell(self, job_id: str, cell: int, result: dict[str, Any]) -> None:
+        """A finished benchmark cell, kept until its job ends (a restart does not re-run it)."""
+        with self._transaction() as db:
+            db.execute(
+                "INSERT OR REPLACE INTO cell_results VALUES (?, ?, ?)",
+                (job_id, cell, json.dumps(result)),
+            )
+
+    def finished_cells(self, job_id: str) -> dict[int, dict[str, Any]]:
         with self._lock:
-            row = self._db.execute("SELECT worker_pid FROM jobs WHERE id = ?", (job_id,)).fetchone()
-        return None if row is None else row[0]
+            rows = self._db.execute(
+                "SELECT cell, result FROM cell_results WHERE job_id = ?", (job_id,)
+            ).fetchall()
+        return {int(r["cell"]): json.loads(r["result"]) for r in rows}
 
     def purge(self, older_than: float) -> int:
         """Delete finished jobs (and their idempotency keys) finished before ``older_than``."""
@@ -298,26 +426,112 @@ class JobStore:
         with self._lock:
             self._db.execute("SELECT 1").fetchone()
 
+    # -- maps -------------------------------------------------------------------------------
 
-class WorkerStore:
-    """What a worker process does with the database: progress out, cancellation in."""
+    def store_map(
+        self, grid: EncodedGrid, name: str | None, source: str, limit: int
+    ) -> tuple[MapRecord, bool]:
+        """List a map (stored once per content); whether it is newly listed.
 
-    def __init__(self, path: str, job_id: str) -> None:
-        self.job_id = job_id
-        self._db = connect(path)
+        MapStoreFull when ``limit`` maps are listed already.
+        """
+        now = time.time()
+        with self._transaction() as db:
+            row = db.execute("SELECT listed FROM maps WHERE id = ?", (grid.id,)).fetchone()
+            created = row is None or not row["listed"]
+            if created:
+                count = db.execute("SELECT COUNT(*) FROM maps WHERE listed = 1").fetchone()[0]
+                if count >= limit:
+                    raise MapStoreFull(limit)
+                if row is None:
+                    _insert_map(db, grid, name, source, now, listed=True)
+                else:
+                    db.execute(
+                        "UPDATE maps SET listed = 1, name = ?, source = ?, created_at = ? "
+                        "WHERE id = ?",
+                        (name, source, now, grid.id),
+                    )
+            record = db.execute(
+                f"SELECT {MAP_COLUMNS} FROM maps WHERE id = ?", (grid.id,)
+            ).fetchone()
+        return MapRecord.from_row(record), created
 
-    def started(self, pid: int) -> None:
-        self._db.execute("UPDATE jobs SET worker_pid = ? WHERE id = ?", (pid, self.job_id))
+    def map_record(self, map_id: str) -> MapRecord | None:
+        """A listed map's metadata."""
+        with self._lock:
+            row = self._db.execute(
+                f"SELECT {MAP_COLUMNS} FROM maps WHERE id = ? AND listed = 1", (map_id,)
+            ).fetchone()
+        return None if row is None else MapRecord.from_row(row)
 
-    def progress(self, progress: dict[str, Any]) -> bool:
-        """Write progress; True when a cancellation was requested."""
-        self._db.execute(
-            "UPDATE jobs SET progress = ? WHERE id = ?", (json.dumps(progress), self.job_id)
-        )
-        row = self._db.execute(
-            "SELECT cancel_requested FROM jobs WHERE id = ?", (self.job_id,)
-        ).fetchone()
-        return bool(row is None or row[0])
+    def is_listed(self, map_id: str) -> bool:
+        with self._lock:
+            row = self._db.execute(
+                "SELECT 1 FROM maps WHERE id = ? AND listed = 1", (map_id,)
+            ).fetchone()
+        return row is not None
 
-    def close(self) -> None:
-        self._db.close()
+    def map_count(self) -> int:
+        """How many maps are listed."""
+        with self._lock:
+            return int(self._db.execute("SELECT COUNT(*) FROM maps WHERE listed = 1").fetchone()[0])
+
+    def grid(self, map_id: str) -> EncodedGrid | None:
+        """Any stored map's grid, listed or not (jobs already queued on it)."""
+        with self._lock:
+            return read_grid(self._db, map_id)
+
+    def list_maps(self) -> builtins.list[MapRecord]:
+        """Listed maps, newest first."""
+        with self._lock:
+            rows = self._db.execute(
+                f"SELECT {MAP_COLUMNS} FROM maps WHERE listed = 1 ORDER BY created_at DESC"
+            ).fetchall()
+        return [MapRecord.from_row(r) for r in rows]
+
+    def delete_map(self, map_id: str) -> bool:
+        """Unlist a map; its grid stays while unfinished jobs refer to it. False if unknown."""
+        with self._transaction() as db:
+            changed = db.execute(
+                "UPDATE maps SET listed = 0 WHERE id = ? AND listed = 1", (map_id,)
+            ).rowcount
+            _purge_maps(db)
+        return bool(changed)
+
+
+def _insert_map(
+    db: sqlite3.Connection,
+    grid: EncodedGrid,
+    name: str | None,
+    source: str,
+    now: float,
+    *,
+    listed: bool,
+) -> None:
+    db.execute(
+        "INSERT OR IGNORE INTO maps (id, name, source, width, height, cell_size, origin_x, "
+        "origin_y, blocked_cells, bits, created_at, listed) "
+        "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+        (
+            grid.id,
+            name,
+            source,
+            grid.width,
+            grid.height,
+            grid.cell_size,
+            grid.origin[0],
+            grid.origin[1],
+            grid.blocked_cells,
+            grid.bits,
+            now,
+            int(listed),
+        ),
+    )
+
+
+def _purge_maps(db: sqlite3.Connection) -> None:
+    """Drop unlisted maps that no unfinished job refers to."""
+    db.execute(
+        "DELETE FROM maps WHERE listed = 0 AND id NOT IN (SELECT map_id FROM jobs "
+        "WHERE map_id IS NOT NULL AND status IN " + UNFINISHED + ")"
+    )

@@ -1,91 +1,116 @@
-"""What runs in a worker process: one plan or benchmark job, reporting progress to the store.
+"""What runs in a worker: one task, a plan or a benchmark cell, from its job spec.
 
-A worker checks the job's time limit at every iteration, and with every progress write (at
-most every ``REPORT_EVERY_S`` seconds) whether the job was cancelled, so an overdue job stops
-at its next iteration and a cancelled one within ``REPORT_EVERY_S`` of the request.
+The task's spec is all the worker reads (:mod:`service.specs`); the map comes from the
+worker's :class:`~service.maps.GridCache` by id, or on a miss from the job store (local
+workers) or with the task (Dask workers). A worker checks the time limit at every iteration,
+and with every progress report (at most every ``REPORT_EVERY_S`` seconds) whether it was asked
+to stop, so an overdue task stops at its next iteration and a cancelled one within
+``REPORT_EVERY_S`` of the request.
 """
 
 from __future__ import annotations
 
-import os
+import logging
 import time
-from typing import Any
+from collections.abc import Callable
+from dataclasses import asdict
+from typing import Any, Literal, Protocol
 
+from planner_core.grid_map import BUILTIN_MAPS, GridMap
 from planner_core.planner import NoPathError, PlanningError, PlanProgress, plan
-from planner_core.schema import Limits, PlanRequest, plan_result_json, prepare_plan
-from planner_core.suite import (
-    CellProgress,
-    CellResult,
-    SuiteResult,
-    run_cell,
-    run_suite,
-    suite_cells,
-)
-from service.channels import DASK, LOCAL, Channel, open_channel
-from service.convert import benchmark_result_json
+from planner_core.schema import plan_result_json
+from planner_core.suite import CellProgress, CellSpec, run_cell
+from service.backend import Outcome, Task
+from service.maps import EncodedGrid, GridCache
+from service.specs import PlanSpec, SpecError
 
 REPORT_EVERY_S = 0.1
 
+log = logging.getLogger("service.worker")
+
+
+class Channel(Protocol):
+    def progress(self, progress: dict[str, Any]) -> bool:
+        """Publish progress; True when the task was asked to stop."""
+        ...
+
 
 class _Reporter:
-    """Throttled progress writer that also answers "should I stop?"."""
+    """Throttled progress that also answers "should I stop?" (cancelled or overdue)."""
 
-    def __init__(self, store: Channel, deadline: float) -> None:
-        self.store = store
-        self.deadline = deadline
-        self.last = 0.0
+    def __init__(self, channel: Channel, time_limit_s: float) -> None:
+        self.channel = channel
+        self.deadline = time.monotonic() + time_limit_s
+        self.last_report = 0.0
+        self.latest: dict[str, Any] = {}
         self.cancelled = False
         self.timed_out = False
 
     def __call__(self, progress: dict[str, Any], final: bool = False) -> bool:
+        self.latest = progress
         now = time.monotonic()
         if now >= self.deadline:
             self.timed_out = True
             return True
-        if final or now - self.last >= REPORT_EVERY_S:
-            self.last = now
-            self.cancelled = self.store.progress(progress)
+        if final or now - self.last_report >= REPORT_EVERY_S:
+            self.last_report = now
+            self.cancelled = self.channel.progress(progress)
         return self.cancelled
 
+    def outcome(self, result: dict[str, Any], map_cache: Any = None) -> Outcome:
+        if self.timed_out:
+            return Outcome("timed_out", progress=self.latest, map_cache=map_cache)
+        if self.cancelled:
+            return Outcome("cancelled", progress=self.latest, map_cache=map_cache)
+        return Outcome("succeeded", result, progress=self.latest, map_cache=map_cache)
 
-def run_job(
-    job_id: str,
-    kind: str,
-    payload: dict[str, Any],
-    db_path: str,
-    timeout_s: float,
-    channel: str = LOCAL,
-) -> dict[str, Any]:
-    """Run one job; returns ``{"status": ..., "result" | "error": ...}`` for the manager.
 
-    ``payload`` is what the API validated: for a plan ``{"request", "max_cells",
-    "max_control_points", "max_plan_work"}``, for a benchmark the normalised suite arguments.
-    ``channel`` says how progress and cancellation travel (:mod:`service.channels`).
-    """
-    store = open_channel(channel, db_path, job_id)
+GridSource = Callable[[str], EncodedGrid | None]
+
+
+class WorkerGrids:
+    """A worker's maps: built-ins, then its cache by id, then ``load`` on a miss."""
+
+    def __init__(self, cache: GridCache) -> None:
+        self.cache = cache
+
+    def get(
+        self, ref: dict[str, str], load: GridSource
+    ) -> tuple[GridMap | None, Literal["hit", "miss"] | None]:
+        if "builtin" in ref:
+            return BUILTIN_MAPS[ref["builtin"]].grid, None
+        map_id = ref["id"]
+        grid = self.cache.get(map_id)
+        if grid is not None:
+            return grid, "hit"
+        encoded = load(map_id)
+        if encoded is None:
+            return None, "miss"
+        grid = encoded.grid()
+        self.cache.put(map_id, grid)
+        return grid, "miss"
+
+
+def run_task(task: Task, channel: Channel, grids: WorkerGrids, load: GridSource) -> Outcome:
+    """Run one task to its outcome; errors inside it become a failed outcome, not a crash."""
+    reporter = _Reporter(channel, task.time_limit_s)
     try:
-        store.started(os.getpid())
-        reporter = _Reporter(store, time.monotonic() + timeout_s)
-        if kind == "plan":
-            outcome = _run_plan(payload, reporter)
-        elif channel == DASK:
-            outcome = _run_benchmark_on_cluster(payload, reporter)
-        else:
-            outcome = _run_benchmark(payload, reporter)
-        if reporter.timed_out:
-            return {"status": "failed", "error": f"job time limit of {timeout_s:g} s exceeded"}
-        if reporter.cancelled:
-            return {"status": "cancelled", "error": "cancelled on request"}
-        return outcome
-    finally:
-        store.close()
+        if task.cell is None:
+            return _run_plan(task, reporter, grids, load)
+        return _run_cell(CellSpec(**task.spec), reporter)
+    except SpecError as exc:
+        return Outcome("failed", error=str(exc))
+    except Exception as exc:  # a bug or a resource error inside the task: fail it, keep serving
+        log.exception("task %s raised", task.key)
+        return Outcome("failed", error=f"{type(exc).__name__}: {exc}")
 
 
-def _run_plan(payload: dict[str, Any], report: _Reporter) -> dict[str, Any]:
-    request = PlanRequest.model_validate(payload["request"])
-    limits = Limits(payload["max_cells"], payload["max_control_points"], payload["max_plan_work"])
-    prepared = prepare_plan(request, limits)
-    settings = prepared.settings
+def _run_plan(task: Task, report: _Reporter, grids: WorkerGrids, load: GridSource) -> Outcome:
+    spec = PlanSpec.from_json(task.spec)
+    grid, cached = grids.get(spec.map, load)
+    if grid is None:
+        return Outcome("failed", error=f"map {spec.map_id} is no longer stored")
+    settings = spec.settings
 
     def callback(progress: PlanProgress) -> bool:
         return report(
@@ -99,9 +124,12 @@ def _run_plan(payload: dict[str, Any], report: _Reporter) -> dict[str, Any]:
         )
 
     try:
-        result = plan(prepared.grid, prepared.start, prepared.goal, settings, callback)
+        result = plan(grid, spec.start, spec.goal, settings, callback)
     except (NoPathError, PlanningError) as exc:
-        return {"status": "failed", "error": str(exc)}
+        return Outcome("failed", error=str(exc), map_cache=cached)
+    finally:
+        if spec.map_id is not None:
+            grids.cache.measure(spec.map_id)
     report(
         {
             "iteration": result.iterations,
@@ -112,59 +140,19 @@ def _run_plan(payload: dict[str, Any], report: _Reporter) -> dict[str, Any]:
         },
         final=True,
     )
-    return {"status": "succeeded", "result": plan_result_json(result, request.kinematics)}
+    return report.outcome(plan_result_json(result, spec.kinematics), cached)
 
 
-def _run_benchmark(payload: dict[str, Any], report: _Reporter) -> dict[str, Any]:
-    arguments = {k: v for k, v in payload.items() if k not in ("cells", "work")}
-
-    def progress(done: int, total: int, info: CellProgress) -> bool:
+def _run_cell(spec: CellSpec, report: _Reporter) -> Outcome:
+    def progress(info: CellProgress) -> bool:
         return report(
             {
                 "iteration": info.iteration,
                 "iterations": info.iterations,
-                "cells_done": done,
-                "cells": total,
+                "chunk": info.chunk,
+                "chunks": info.chunks,
             }
         )
 
-    result = run_suite(progress=progress, **arguments)
-    return {"status": "succeeded", "result": benchmark_result_json(result)}
-
-
-def _run_benchmark_on_cluster(payload: dict[str, Any], report: _Reporter) -> dict[str, Any]:
-    """The suite's cells as separate Dask tasks, so more workers finish a benchmark sooner."""
-    from distributed import as_completed, worker_client
-
-    arguments = {k: v for k, v in payload.items() if k not in ("cells", "work")}
-    specs = suite_cells(**arguments)
-    started = time.monotonic()
-    results: list[CellResult] = []
-    status = "succeeded"
-    with worker_client(separate_thread=True) as client:
-        futures = client.map(run_cell, specs, pure=False)
-        for future in as_completed(futures):
-            results.append(future.result())
-            progress = {
-                "iteration": 0,
-                "iterations": 0,
-                "cells_done": len(results),
-                "cells": len(specs),
-            }
-            if report(progress, final=len(results) == len(specs)):
-                client.cancel(futures)
-                status = "stopped"
-                break
-    order = {(s.algorithm, s.function): i for i, s in enumerate(specs)}
-    results.sort(key=lambda cell: order[(cell.algorithm, cell.function)])
-    suite = SuiteResult(
-        results,
-        arguments["swarm_size"],
-        arguments["dimension"],
-        arguments["iterations"],
-        arguments["repetitions"],
-        arguments["seed"],
-        time.monotonic() - started,
-        status,
-    )
-    return {"status": "succeeded", "result": benchmark_result_json(suite)}
+    cell = run_cell(spec, progress)
+    return report.outcome(asdict(cell))

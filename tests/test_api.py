@@ -10,9 +10,9 @@ from pathlib import Path
 import pytest
 from fastapi.testclient import TestClient
 
-from service.main import create_app
+from service.main import ROUTERS, create_app
 from service.settings import Settings
-from tests.live import CASE_I, finish, long_plan
+from tests.live import CASE_I, assert_matches, finish, long_plan
 
 SLOW = long_plan(50_000)
 
@@ -280,3 +280,83 @@ def test_full_queue_answers_503_with_retry_after(tmp_path: Path) -> None:
         assert int(client.post("/v1/plans", json=SLOW).headers["retry-after"]) >= 1
         assert "queue" in problem["detail"]
         client.delete(running)
+
+
+def test_every_route_answers_its_response_model(client: TestClient) -> None:
+    """Every route's JSON is exactly its documented model (routes return JSON themselves)."""
+    plan = client.post("/v1/plans", json={**CASE_I, "optimizer": {"seed": 5, "iterations": 10}})
+    bench_body = {"algorithms": ["fopso"], "functions": ["sphere"], "iterations": 20}
+    bench = client.post("/v1/benchmarks", json=bench_body)
+    stored = client.post("/v1/maps", json={"width": 4, "height": 4, "blocked": [5]})
+    plan_done = finish(client, plan.headers["location"])
+    bench_done = finish(client, bench.headers["location"])
+    assert plan_done["status"] == bench_done["status"] == "succeeded"
+    samples = [
+        ("POST", "/v1/plans", plan),
+        ("POST", "/v1/plans", client.post("/v1/plans?validate_only=true", json=CASE_I)),
+        ("GET", "/v1/plans/{job_id}", client.get(plan.headers["location"])),
+        ("GET", "/v1/plans", client.get("/v1/plans")),
+        (
+            "DELETE",
+            "/v1/plans/{job_id}",
+            client.delete(client.post("/v1/plans", json=SLOW).headers["location"]),
+        ),
+        ("POST", "/v1/benchmarks", bench),
+        ("POST", "/v1/benchmarks", client.post("/v1/benchmarks?validate_only=true", json={})),
+        ("GET", "/v1/benchmarks/{job_id}", client.get(bench.headers["location"])),
+        ("GET", "/v1/benchmarks", client.get("/v1/benchmarks")),
+        (
+            "DELETE",
+            "/v1/benchmarks/{job_id}",
+            client.delete(
+                client.post("/v1/benchmarks", json={"preset": "paper"}).headers["location"]
+            ),
+        ),
+        ("POST", "/v1/maps", stored),
+        ("GET", "/v1/maps/{map_id}", client.get(stored.headers["location"])),
+        ("GET", "/v1/maps", client.get("/v1/maps")),
+        ("GET", "/v1/algorithms", client.get("/v1/algorithms")),
+        ("GET", "/healthz", client.get("/healthz")),
+        ("GET", "/readyz", client.get("/readyz")),
+    ]
+    routes = {
+        (method, route.path): route
+        for router in ROUTERS
+        for route in router.routes
+        if getattr(route, "response_model", None) is not None
+        for method in route.methods  # type: ignore[attr-defined]
+    }
+    for method, path, response in samples:
+        route = routes[(method, path)]
+        model = route.responses.get(response.status_code, {}).get("model", route.response_model)
+        assert_matches(model, response.json())
+    assert {(m, p) for m, p, _ in samples} == set(routes)  # no route left unchecked
+    assert plan_done["result"] is not None and bench_done["result"]["cells"]
+    assert_matches(routes[("GET", "/v1/plans/{job_id}")].response_model, plan_done)
+    assert_matches(routes[("GET", "/v1/benchmarks/{job_id}")].response_model, bench_done)
+
+
+def test_benchmark_too_long_for_its_time_limit_is_refused_up_front(tmp_path: Path) -> None:
+    app = create_app(_settings(tmp_path, benchmark_timeout_s=60, benchmark_rate=1e7))
+    with TestClient(app) as limited:
+        problem = _problem(limited.post("/v1/benchmarks", json={"preset": "paper"}), 413)
+        assert problem["limit"] == "benchmark_timeout_s=60"
+        assert (
+            "estimated at 480 s" in problem["detail"] and "12 cells per worker" in problem["detail"]
+        )
+        assert limited.get("/v1/benchmarks").json()["total"] == 0  # nothing was queued
+        small = limited.post(
+            "/v1/benchmarks", params={"validate_only": "true"}, json={"preset": "quick"}
+        )
+        assert small.status_code == 200 and small.json()["time_limit_s"] == 60  # capped
+
+
+def test_paper_preset_fits_a_default_service(client: TestClient) -> None:
+    check = client.post(
+        "/v1/benchmarks", params={"validate_only": "true"}, json={"preset": "paper"}
+    )
+    assert check.status_code == 200, check.text
+    sizes = check.json()
+    assert sizes["cells"] == 24 and sizes["work"] == 20 * 20 * 20000 * 50 * 24
+    assert sizes["estimated_s"] == 12 * 20 * 20 * 20000 * 50 / 1e7  # 12 cells per worker
+    assert sizes["time_limit_s"] == 2 * sizes["estimated_s"] <= Settings().benchmark_timeout_s

@@ -2,23 +2,19 @@
 
 from __future__ import annotations
 
-from typing import Any
-
-from pydantic import BaseModel
-
-from service.convert import benchmark_spec
+from service.convert import Submission, benchmark_submission
+from service.jobs import JobManager
+from service.maps import MapCatalogue
 from service.models import BenchmarkJob, BenchmarkRequest, ValidatedBenchmark
 from service.routes.jobs import build_router
 from service.settings import Settings
 
 
-def validate(body: BenchmarkRequest, settings: Settings) -> tuple[dict[str, Any], BaseModel]:
-    """Normalise a benchmark request; the worker payload and the validate_only answer."""
-    arguments = benchmark_spec(body, settings)
-    validated = ValidatedBenchmark(
-        request=body.model_dump(mode="json"), cells=arguments["cells"], work=arguments["work"]
-    )
-    return arguments, validated
+def validate(
+    body: BenchmarkRequest, settings: Settings, manager: JobManager, catalogue: MapCatalogue
+) -> Submission:
+    """Normalise a benchmark request into its job spec, sized for the workers there are."""
+    return benchmark_submission(body, settings, manager.capacity)
 
 
 router = build_router(

@@ -3,25 +3,35 @@
 import asyncio
 import hashlib
 import json
-import math
 from collections.abc import AsyncIterator, Callable
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Depends, Header, Path, Query, Request, Response
+from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import JSONResponse, StreamingResponse
 from pydantic import BaseModel
 
-from service.deps import ManagerDep, SettingsDep, StoreDep, require_api_key, require_json
-from service.jobs import NotAccepting, QueueFull
+from planner_core.schema import json_safe
+from service.convert import Submission
+from service.deps import (
+    CatalogueDep,
+    ManagerDep,
+    SettingsDep,
+    StoreDep,
+    require_api_key,
+    require_json,
+)
+from service.jobs import JobManager, NotAccepting, QueueFull
+from service.maps import MapCatalogue
 from service.models import JobList
 from service.problems import PROBLEM_JSON, Problem, ProblemError
 from service.settings import Settings
-from service.store import TERMINAL, IdempotencyConflict, JobRecord
+from service.store import TERMINAL, IdempotencyConflict, JobRecord, MapGone
 
 MAX_WAIT_S = 30.0
 EVENT_POLL_S = 0.2
 
-Validator = Callable[[Any, Settings], tuple[dict[str, Any], BaseModel]]
+Validator = Callable[[Any, Settings, JobManager, MapCatalogue], Submission]
 
 JobId = Annotated[str, Path(pattern=r"^[0-9a-f]{32}$", description="job id")]
 
@@ -33,10 +43,7 @@ def problem_doc(status: int, description: str) -> dict[str, Any]:
 
 def job_json(record: JobRecord) -> dict[str, Any]:
     """The API's view of a stored job."""
-    progress = dict(record.progress)
-    best = progress.get("best_cost")
-    if isinstance(best, float) and not math.isfinite(best):
-        progress["best_cost"] = None
+    progress = json_safe(record.progress)
     return {
         "id": record.id,
         "kind": record.kind,
@@ -64,7 +71,7 @@ def build_router(
     """Create, list, get (with long-poll), cancel and stream one kind of job."""
     router = APIRouter(prefix=path, tags=[f"{noun}s"], dependencies=[Depends(require_api_key)])
     title = noun.capitalize()
-    errors = {
+    errors: dict[int | str, dict[str, Any]] = {
         401: problem_doc(401, "missing or wrong API key"),
         404: problem_doc(404, "no such job"),
     }
@@ -83,6 +90,7 @@ def build_router(
         request: Request,
         settings: SettingsDep,
         manager: ManagerDep,
+        catalogue: CatalogueDep,
         validate_only: Annotated[
             bool, Query(description="check the request fully and queue nothing")
         ] = False,
@@ -95,17 +103,26 @@ def build_router(
             ),
         ] = None,
     ) -> Response:
-        payload, validated = validate(body, settings)
+        submission = await run_in_threadpool(validate, body, settings, manager, catalogue)
         if validate_only:
-            return JSONResponse(validated.model_dump(mode="json"), status_code=200)
+            checked = validated_model.model_validate(
+                {"request": body.model_dump(mode="json"), **submission.sizes}  # type: ignore[attr-defined]
+            )
+            return JSONResponse(checked.model_dump(mode="json"), status_code=200)
         idempotency = None
         if idempotency_key is not None:
-            canonical = json.dumps(body.model_dump(mode="json"), sort_keys=True)  # type: ignore[attr-defined]
+            canonical = json.dumps(submission.spec, sort_keys=True)
             idempotency = (idempotency_key, hashlib.sha256(canonical.encode()).hexdigest())
         try:
-            record, _ = manager.submit(kind, payload, idempotency)
+            record, _ = manager.submit(
+                kind,
+                submission.spec,
+                idempotency,
+                map_id=submission.map_id,
+                inline_map=submission.inline_map,
+            )
         except QueueFull:
-            retry = max(1, math.ceil(manager.queue_depth / max(settings.workers, 1)))
+            retry = max(1, -(-manager.queue_depth // max(manager.capacity, 1)))
             raise ProblemError(
                 503,
                 "queue-full",
@@ -128,6 +145,11 @@ def build_router(
                 "Invalid request",
                 "this Idempotency-Key was used with a different request body",
                 invalid=[("header.Idempotency-Key", "reused with a different body")],
+            ) from None
+        except MapGone as exc:
+            detail = f"there is no stored map {exc.args[0]!r} (it was deleted)"
+            raise ProblemError(
+                422, "invalid-map", "Invalid map", detail, invalid=[("body.map.id", detail)]
             ) from None
         return JSONResponse(
             job_json(record),

@@ -1,15 +1,14 @@
-"""Maps, algorithms, health, readiness and metrics."""
+"""Algorithms, health, readiness and metrics."""
 
 from __future__ import annotations
 
-from fastapi import APIRouter, Depends
-from fastapi.responses import JSONResponse, PlainTextResponse
+from fastapi import APIRouter, Depends, Response
+from fastapi.responses import JSONResponse
+from prometheus_client import CONTENT_TYPE_LATEST
 
-from planner_core.grid_map import BUILTIN_MAPS
 from planner_core.optimize import ALGORITHMS, COMMON_DEFAULTS
-from service.deps import ManagerDep, StoreDep, require_api_key
-from service.metrics import render
-from service.models import AlgorithmInfo, Health, MapInfo
+from service.deps import ManagerDep, MetricsDep, StoreDep, require_api_key
+from service.models import AlgorithmInfo, Health
 from service.routes.jobs import problem_doc
 
 catalogue = APIRouter(
@@ -22,26 +21,6 @@ catalogue = APIRouter(
     },
 )
 operations = APIRouter(tags=["operations"])
-
-
-@catalogue.get("/maps", operation_id="listMaps", response_model=list[MapInfo])
-def list_maps() -> list[MapInfo]:
-    """The built-in maps with their reference start/goal cases."""
-    return [
-        MapInfo(
-            name=m.name,
-            description=m.description,
-            width=m.grid.width,
-            height=m.grid.height,
-            cell_size=m.grid.cell_size,
-            blocked=m.grid.blocked_cells.tolist(),
-            cases={
-                k: {"start": {"x": s[0], "y": s[1]}, "goal": {"x": g[0], "y": g[1]}}  # type: ignore[misc]
-                for k, (s, g) in m.cases.items()
-            },
-        )
-        for m in BUILTIN_MAPS.values()
-    ]
 
 
 @catalogue.get("/algorithms", operation_id="listAlgorithms", response_model=list[AlgorithmInfo])
@@ -88,9 +67,9 @@ def ready(store: StoreDep, manager: ManagerDep) -> JSONResponse:
 @operations.get(
     "/metrics",
     operation_id="metrics",
-    response_class=PlainTextResponse,
+    response_class=Response,
     responses={200: {"content": {"text/plain": {}}, "description": "Prometheus text format"}},
 )
-def metrics(store: StoreDep, manager: ManagerDep) -> PlainTextResponse:
-    """Prometheus metrics: requests, queue depth, jobs by status, plan durations."""
-    return PlainTextResponse(render(store, manager), media_type="text/plain; version=0.0.4")
+def metrics(metrics: MetricsDep) -> Response:
+    """Prometheus metrics: requests, queue, workers, jobs by status, durations, map cache."""
+    return Response(metrics.render(), media_type=CONTENT_TYPE_LATEST)
