@@ -119,6 +119,22 @@ def until_running(client: _JobClient, location: str, timeout: float = 60) -> dic
     raise TimeoutError(location)
 
 
+def parse_events(text: str) -> list[dict[str, str]]:
+    """Server-sent events (``event``, ``id``, ``data``; comments as ``comment``) of a stream."""
+    events = []
+    for block in text.replace("\r\n", "\n").split("\n\n"):
+        fields: dict[str, str] = {}
+        for line in block.split("\n"):
+            if line.startswith(":"):
+                fields["comment"] = line[1:].strip()
+            elif line:
+                name, _, value = line.partition(":")
+                fields[name] = value.removeprefix(" ")
+        if fields:
+            events.append(fields)
+    return events
+
+
 def assert_matches(model: Any, body: Any) -> None:
     """``body`` is exactly what ``model`` (a response_model) describes: no field unknown to
     it, none of another type, nothing it would change."""

@@ -12,7 +12,7 @@ from fastapi.testclient import TestClient
 
 from service.main import ROUTERS, create_app
 from service.settings import Settings
-from tests.live import CASE_I, assert_matches, finish, long_plan
+from tests.live import CASE_I, assert_matches, finish, long_plan, parse_events
 
 SLOW = long_plan(50_000)
 
@@ -204,10 +204,37 @@ def test_server_sent_events_until_the_end(client: TestClient) -> None:
     with client.stream("GET", location + "/events") as stream:
         assert stream.headers["content-type"].startswith("text/event-stream")
         text = "".join(stream.iter_text())
-    events = [block for block in text.split("\n\n") if block.strip()]
-    assert events[-1].startswith("event: end")
-    final = json.loads(events[-1].split("data: ", 1)[1])
+    events = parse_events(text)
+    assert events[-1]["event"] == "end"
+    assert all(e["event"] == "progress" for e in events[:-1])
+    final = json.loads(events[-1]["data"])
     assert final["status"] == "succeeded"
+    ids = [int(e["id"]) for e in events]
+    assert ids == sorted(set(ids))  # every event has its own id, increasing
+    # Resuming after the end event: nothing more to send, and the client is told to stop.
+    resumed = client.get(location + "/events", headers={"Last-Event-ID": events[-1]["id"]})
+    assert resumed.status_code == 204
+
+
+def test_events_resume_after_last_event_id_and_ping(
+    client: TestClient, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr("service.routes.jobs.EVENT_PING_S", 0.3)
+    location = client.post("/v1/plans", json=long_plan(20_000)).headers["location"]
+    with client.stream("GET", location + "/events") as stream:
+        first = parse_events(next(stream.iter_text()))[0]
+    assert first["event"] == "progress" and first["id"]
+    pinged = False
+    with client.stream("GET", location + "/events", headers={"Last-Event-ID": first["id"]}) as s:
+        lines = s.iter_lines()
+        while not pinged:
+            line = next(lines)
+            pinged = line.startswith(":")  # sse-starlette's keep-alive comment
+            if line.startswith("id:"):
+                assert line != f"id: {first['id']}"  # the event the client had is not resent
+    assert pinged
+    client.delete(location)
+    assert finish(client, location)["status"] == "cancelled"
 
 
 def test_benchmark_job(client: TestClient) -> None:

@@ -8,8 +8,9 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, Depends, Header, Path, Query, Request, Response
 from fastapi.concurrency import run_in_threadpool
-from fastapi.responses import JSONResponse, StreamingResponse
+from fastapi.responses import JSONResponse
 from pydantic import BaseModel
+from sse_starlette import EventSourceResponse, ServerSentEvent
 
 from planner_core.schema import json_safe
 from service.convert import Submission
@@ -30,6 +31,7 @@ from service.store import TERMINAL, IdempotencyConflict, JobRecord, MapGone
 
 MAX_WAIT_S = 30.0
 EVENT_POLL_S = 0.2
+EVENT_PING_S = 15.0
 
 Validator = Callable[[Any, Settings, JobManager, MapCatalogue], Submission]
 
@@ -256,30 +258,47 @@ def build_router(
         },
     )
 
-    async def events(job_id: JobId, store: StoreDep, settings: SettingsDep) -> StreamingResponse:
-        load(store, job_id)
+    async def events(
+        job_id: JobId,
+        store: StoreDep,
+        settings: SettingsDep,
+        last_event_id: Annotated[
+            str | None,
+            Header(
+                alias="Last-Event-ID",
+                max_length=40,
+                description="resume after this event (its id); 204 when the job has ended",
+            ),
+        ] = None,
+    ) -> Response:
+        record = load(store, job_id)
+        if (
+            last_event_id is not None
+            and record.status in TERMINAL
+            and last_event_id == str(record.version)
+        ):
+            return Response(status_code=204)
 
-        async def stream() -> AsyncIterator[str]:
-            last: tuple[str, str] | None = None
+        async def stream() -> AsyncIterator[ServerSentEvent]:
+            seen = last_event_id
             deadline = asyncio.get_running_loop().time() + settings.job_timeout_s * 4 + 60
             while asyncio.get_running_loop().time() < deadline:
-                record = store.get(job_id, with_result=False)
-                if record is None:
-                    yield 'event: error\ndata: {"reason": "job deleted"}\n\n'
+                current = store.get(job_id, with_result=False)
+                if current is None:
+                    yield ServerSentEvent(json.dumps({"reason": "job deleted"}), event="error")
                     return
-                view = job_json(record)
-                view.pop("result")
-                state = (record.status, json.dumps(view["progress"], sort_keys=True))
-                if state != last:
-                    last = state
-                    name = "progress" if record.status in ("queued", "running") else "end"
-                    yield f"event: {name}\ndata: {json.dumps(view)}\n\n"
-                if record.status in TERMINAL:
+                if str(current.version) != seen:
+                    seen = str(current.version)
+                    view = job_json(current)
+                    view.pop("result")
+                    name = "end" if current.status in TERMINAL else "progress"
+                    yield ServerSentEvent(json.dumps(view), event=name, id=seen)
+                if current.status in TERMINAL:
                     return
                 await asyncio.sleep(EVENT_POLL_S)
 
-        return StreamingResponse(
-            stream(), media_type="text/event-stream", headers={"Cache-Control": "no-cache"}
+        return EventSourceResponse(
+            stream(), ping=EVENT_PING_S, headers={"Cache-Control": "no-cache"}
         )
 
     router.add_api_route(
@@ -288,9 +307,14 @@ def build_router(
         methods=["GET"],
         operation_id=f"stream{title}Events",
         summary=f"Server-sent events of a {noun} job's progress until it ends",
-        response_class=StreamingResponse,
+        response_class=EventSourceResponse,
         responses={
-            200: {"content": {"text/event-stream": {}}, "description": "progress events"},
+            200: {
+                "content": {"text/event-stream": {}},
+                "description": "progress events (each with an id), then an end event; "
+                f"a comment line every {EVENT_PING_S:g} s keeps the connection alive",
+            },
+            204: {"description": "Last-Event-ID names the job's end event: nothing follows"},
             **errors,
             422: problem_doc(422, "bad job id"),
         },
