@@ -28,14 +28,14 @@ from service.backend import Backend, Outcome, Task
 from service.metrics import ServiceMetrics
 from service.settings import Settings
 from service.specs import BenchmarkSpec, SpecError
-from service.store import TERMINAL, JobStore
+from service.store import TERMINAL, JobRecord, JobStore
 
 log = logging.getLogger("service.jobs")
 
 KILL_GRACE_S = 5.0
 MAX_RUNS = 3
 FLUSH_EVERY_S = 0.2
-LIMIT_MARGIN = 2.0
+LIMIT_MARGIN = 4.0  # the estimate is for an idle machine; ours are shared
 
 
 class QueueFull(Exception):
@@ -47,7 +47,7 @@ class NotAccepting(Exception):
 
 
 def benchmark_time_limit(spec: BenchmarkSpec, settings: Settings, workers: int) -> float:
-    """Twice the estimated wall time, at least ``job_timeout_s``, at most the benchmark limit."""
+    """Four times the estimated wall time, at least ``job_timeout_s``, at most the limit."""
     estimate = spec.estimated_s(workers, settings.benchmark_rate)
     return min(settings.benchmark_timeout_s, max(settings.job_timeout_s, LIMIT_MARGIN * estimate))
 
@@ -180,7 +180,7 @@ class JobManager:
         spec: dict[str, Any],
         idempotency: tuple[str, str] | None = None,
         **map_use: Any,
-    ) -> tuple[Any, bool]:
+    ) -> tuple[JobRecord, bool]:
         """Store and queue a job (or return the earlier one for a repeated idempotency key).
 
         ``map_use`` is passed to :meth:`JobStore.create` (the job's map id, an inline map).
@@ -297,7 +297,10 @@ class JobManager:
         while True:
             await self._wake.wait()
             self._wake.clear()
-            self._dispatch()
+            try:
+                self._dispatch()
+            except Exception:  # a bug here must not stop every later job from starting
+                log.exception("dispatching failed")
 
     def _dispatch(self) -> None:
         """Hand tasks over while the backend has room, one job's turn at a time."""

@@ -114,15 +114,11 @@ class GridCache:
     def __init__(self, max_bytes: int) -> None:
         self.max_bytes = max_bytes
         self._grids: OrderedDict[str, tuple[GridMap, int]] = OrderedDict()
-        self.hits = 0
-        self.misses = 0
 
     def get(self, map_id: str) -> GridMap | None:
         entry = self._grids.get(map_id)
         if entry is None:
-            self.misses += 1
             return None
-        self.hits += 1
         self._grids.move_to_end(map_id)
         return entry[0]
 
@@ -144,9 +140,6 @@ class GridCache:
     @property
     def bytes(self) -> int:
         return sum(size for _, size in self._grids.values())
-
-    def __len__(self) -> int:
-        return len(self._grids)
 
     def _evict(self) -> None:
         while len(self._grids) > 1 and self.bytes > self.max_bytes:
@@ -181,6 +174,11 @@ class MapCatalogue:
         with self._lock:
             self._cache.put(map_id, grid)
         return grid
+
+    def measure(self, map_id: str) -> None:
+        """Count the fields a validation derived on a cached grid (see GridCache.measure)."""
+        with self._lock:
+            self._cache.measure(map_id)
 
     def forget(self, map_id: str) -> None:
         with self._lock:

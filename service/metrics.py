@@ -32,7 +32,7 @@ class ServiceMetrics:
     """The service's counters and histograms, and the collector of its state gauges."""
 
     def __init__(self) -> None:
-        disable_created_metrics()  # no *_created series: they double the output for nothing
+        disable_created_metrics()  # type: ignore[no-untyped-call]  # no *_created series
         self.registry = CollectorRegistry()
         registry = self.registry
         self.requests = Counter(

@@ -18,7 +18,7 @@ import os
 import signal
 import sqlite3
 import threading
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from multiprocessing.connection import Connection
 from multiprocessing.process import BaseProcess
 from typing import Any
@@ -55,6 +55,7 @@ def serve(connection: Connection, db_path: str, cache_bytes: int) -> None:
 
     grids = WorkerGrids(GridCache(cache_bytes))
     database: sqlite3.Connection | None = None
+    connection.send(("ready",))
 
     def load(map_id: str) -> EncodedGrid | None:
         nonlocal database
@@ -93,7 +94,7 @@ class _Worker:
     connection: Connection
     task: Task | None = None
     killed_for_timeout: bool = False
-    reader: threading.Thread | None = field(default=None, repr=False)
+    ready: bool = False
 
     @property
     def pid(self) -> int:
@@ -113,6 +114,7 @@ class ProcessBackend:
         self._events: BackendEvents | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
         self._stopping = False
+        self._warm = False
 
     async def start(self, events: BackendEvents) -> None:
         self._events = events
@@ -125,7 +127,8 @@ class ProcessBackend:
     def submit(self, task: Task) -> None:
         worker = next(w for w in self._pool if w.task is None)
         worker.task = task
-        worker.connection.send(("run", task))
+        with contextlib.suppress(OSError):  # it just died: its exit fails the task
+            worker.connection.send(("run", task))
         assert self._events is not None
         self._events.started(task, f"pid {worker.pid}", worker.pid)
 
@@ -144,11 +147,8 @@ class ProcessBackend:
                 os.kill(worker.pid, signal.SIGKILL)
 
     def healthy(self) -> bool:
-        return (
-            bool(self._pool)
-            and not self._stopping
-            and all(w.process.is_alive() for w in self._pool)
-        )
+        """Every worker alive, and the first ones warm (numpy and planner_core imported)."""
+        return self._warm and not self._stopping and all(w.process.is_alive() for w in self._pool)
 
     async def stop(self) -> None:
         self._stopping = True
@@ -182,26 +182,30 @@ class ProcessBackend:
         process.start()
         theirs.close()
         worker = _Worker(process, ours)
-        worker.reader = threading.Thread(
+        reader = threading.Thread(
             target=self._read, args=(worker,), name=f"worker-{worker.pid}", daemon=True
         )
-        worker.reader.start()
+        reader.start()
         return worker
 
     def _read(self, worker: _Worker) -> None:
         """Reader thread: relay the worker's messages, then its exit, to the event loop."""
         assert self._loop is not None
-        while True:
-            try:
-                message = worker.connection.recv()
-            except (EOFError, OSError):
-                break
-            self._loop.call_soon_threadsafe(self._message, worker, message)
-        worker.process.join()
         with contextlib.suppress(RuntimeError):  # the loop closed: the service has stopped
+            while True:
+                try:
+                    message = worker.connection.recv()
+                except (EOFError, OSError):
+                    break
+                self._loop.call_soon_threadsafe(self._message, worker, message)
+            worker.process.join()
             self._loop.call_soon_threadsafe(self._exited, worker)
 
     def _message(self, worker: _Worker, message: tuple[Any, ...]) -> None:
+        if message[0] == "ready":
+            worker.ready = True
+            self._warm = self._warm or all(w.ready for w in self._pool)
+            return
         task, events = worker.task, self._events
         if task is None or events is None or self._stopping:
             return

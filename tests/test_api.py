@@ -386,4 +386,28 @@ def test_paper_preset_fits_a_default_service(client: TestClient) -> None:
     sizes = check.json()
     assert sizes["cells"] == 24 and sizes["work"] == 20 * 20 * 20000 * 50 * 24
     assert sizes["estimated_s"] == 12 * 20 * 20 * 20000 * 50 / 1e7  # 12 cells per worker
-    assert sizes["time_limit_s"] == 2 * sizes["estimated_s"] <= Settings().benchmark_timeout_s
+    assert sizes["time_limit_s"] == 4 * sizes["estimated_s"] <= Settings().benchmark_timeout_s
+
+
+def test_time_limits_on_the_local_pool(tmp_path: Path) -> None:
+    app = create_app(_settings(tmp_path, job_timeout_s=1, benchmark_timeout_s=2))
+    with TestClient(app) as limited:
+        job = finish(limited, limited.post("/v1/plans", json=SLOW).headers["location"])
+        assert job["status"] == "failed"
+        assert job["error"]["reason"] == "job time limit of 1 s exceeded"
+        body = {
+            "algorithms": ["pso_ldiw", "fopso", "pso_tvac"],
+            "functions": ["sphere"],
+            "iterations": 200_000,
+            "repetitions": 1,
+            "dimension": 2,
+        }
+        check = limited.post("/v1/benchmarks", params={"validate_only": "true"}, json=body)
+        assert check.json()["time_limit_s"] == 2  # estimated 1.6 s, the limit caps 4 x that
+        bench = finish(limited, limited.post("/v1/benchmarks", json=body).headers["location"])
+        assert bench["status"] == "failed", bench
+        assert bench["error"]["reason"] == "job time limit of 2 s exceeded"
+        assert bench["progress"]["cells_done"] < 3 and bench["progress"]["running_cells"] == []
+        quick = {**CASE_I, "optimizer": {"seed": 1, "iterations": 5}}
+        after = finish(limited, limited.post("/v1/plans", json=quick).headers["location"])
+        assert after["status"] == "succeeded"  # the workers were freed

@@ -115,3 +115,29 @@ def test_time_limit_on_the_cluster(cluster, tmp_path: Path) -> None:  # type: ig
     with TestClient(create_app(settings)) as client:
         job = finish(client, client.post("/v1/plans", json=LONG).headers["location"])
     assert job["status"] == "failed" and "time limit of 1 s" in job["error"]["reason"]
+
+
+def test_plan_on_a_stored_map_gets_its_grid_through_the_scheduler(client: TestClient) -> None:
+    blocked = [210, 211, 230, 231]
+    grid = {"width": 20, "height": 20, "cell_size": 1.0, "blocked": blocked}
+    stored = client.post("/v1/maps", json=grid)
+    assert stored.status_code in (200, 201), stored.text
+    body = {
+        "map": stored.json()["map"],
+        "start": {"x": 0.5, "y": 0.5},
+        "goal": {"x": 19.5, "y": 19.5},
+        "optimizer": {"seed": 8},
+    }
+    jobs = [finish(client, client.post("/v1/plans", json=body).headers["location"]) for _ in "ab"]
+    assert [job["status"] for job in jobs] == ["succeeded", "succeeded"], jobs
+    from planner_core.grid_map import GridMap
+    from planner_core.planner import PlanSettings, plan
+
+    local = plan(
+        GridMap.from_blocked_cells(20, 20, 1.0, blocked),
+        (0.5, 0.5),
+        (19.5, 19.5),
+        PlanSettings(seed=8),
+    )
+    assert jobs[0]["result"]["control_points"] == local.control_points.tolist()
+    assert jobs[1]["result"]["control_points"] == local.control_points.tolist()

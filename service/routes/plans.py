@@ -15,7 +15,10 @@ def validate(
     body: PlanRequest, settings: Settings, manager: JobManager, catalogue: MapCatalogue
 ) -> Submission:
     """Check a plan request fully into its job spec (stored maps resolved by the catalogue)."""
-    return plan_submission(body, settings, catalogue)
+    submission = plan_submission(body, settings, catalogue)
+    if submission.inline_map is None and submission.map_id is not None:
+        catalogue.measure(submission.map_id)
+    return submission
 
 
 router = build_router(
