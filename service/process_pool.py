@@ -41,7 +41,10 @@ class PipeChannel:
         self.cancelled = False
 
     def progress(self, progress: dict[str, Any]) -> bool:
-        self.connection.send(("progress", progress))
+        try:
+            self.connection.send(("progress", progress))
+        except OSError:  # the service is gone (killed): nobody wants the result
+            raise SystemExit(0) from None
         while self.connection.poll():
             if self.connection.recv()[0] == "cancel":
                 self.cancelled = True
