@@ -1,12 +1,21 @@
 """The path cost J of Eq. 10, with the obstacle penalty, for a whole swarm in one call.
 
-``J = w1 * L + w2 * max|kappa| + w3 * max|dkappa| + penalty``, where ``L`` is the arc length,
-``kappa`` the curvature (Eq. 5) and ``dkappa`` the curvature derivative, ``d(kappa)/dt`` by
-default (``shared/spec/pso-variants.md`` Q5; ``"ds"`` selects ``d(kappa)/ds``). All three are
-taken on ``samples`` uniform values of t.
+``J = w1 * L + w2 * l^2 * max|kappa| + w3 * l^2 * max|dkappa/dt| + penalty``, where ``L`` is
+the arc length, ``kappa`` the curvature (Eq. 5) and ``dkappa/dt`` the curvature derivative in
+the curve parameter (``"ds"`` selects ``l^3 * max|dkappa/ds|``; ``docs/design.md``). All are
+taken at the samples of a :class:`~planner_core.curves.SampledCurve`, so one cost serves every
+curve encoding.
 
-Penalty (the paper gives only "ratio of penalty 30"; this is the spec's length-weighted form,
-Q6): the arc length that lies in bad places counts ``penalty_ratio`` times in the length term,
+Scale-free (``docs/design.md``, "The cost's normalisation"): ``l`` is the length scale. The
+terms are those of Eq. 10 for the curve measured in units of ``l`` (lengths divided by ``l``,
+curvatures multiplied by it), multiplied back by ``l``: drawing the same map in other units
+scales every term, hence J, by the same factor, and leaves the best path the same up to
+scale. The paper's weights were tuned on cells 10 units wide, so ``l`` defaults to
+``cell_size / 10``: 1 on the paper's map, where J is exactly Eq. 10.
+
+Penalty (the paper gives only "ratio of penalty 30"; ``docs/design.md``, "The cost's
+normalisation"): the arc length that lies in bad places counts ``penalty_ratio`` times in the
+length term,
 
     ``penalty = (penalty_ratio - 1) * w1 * L_bad``,
 
@@ -23,7 +32,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from planner_core.bezier import BezierBasis
+from planner_core.curves import SampledCurve
 from planner_core.feasibility import obstacle_field
 from planner_core.grid_map import GridMap
 
@@ -32,14 +41,29 @@ __all__ = ["CostBreakdown", "CostWeights", "PathCost"]
 FloatArray = NDArray[np.float64]
 
 
+PAPER_CELL_SIZE = 10.0
+
+
 @dataclass(frozen=True)
 class CostWeights:
-    """Weights of Eq. 10 and the penalty ratio (paper section IV: 1, 10000, 1000 and 30)."""
+    """Weights of Eq. 10 and the penalty ratio (paper section IV: 1, 10000, 1000 and 30).
+
+    ``length_scale`` is ``l`` of the normalised cost (map units); None means
+    ``cell_size / 10``, the paper's cells drawn 10 units wide. 1 is the paper's literal
+    weighting in the map's own units.
+    """
 
     length: float = 1.0
     curvature: float = 10000.0
     curvature_derivative: float = 1000.0
     penalty_ratio: float = 30.0
+    length_scale: float | None = None
+
+    def scale_for(self, grid: GridMap) -> float:
+        """``l`` on ``grid``."""
+        if self.length_scale is not None:
+            return float(self.length_scale)
+        return grid.cell_size / PAPER_CELL_SIZE
 
 
 @dataclass(frozen=True)
@@ -62,50 +86,53 @@ class CostBreakdown:
 
 
 class PathCost:
-    """Scores batches of Bezier curves of one degree on one map (Eq. 10 plus the penalty).
+    """Scores batches of curves of one encoding on one map (Eq. 10 plus the penalty).
 
     Args:
         grid: the map.
-        degree: curve degree n (n + 1 control points).
-        samples: uniform t samples per curve.
-        weights: Eq. 10 weights and the penalty ratio.
+        curve: the encoding's samples: ``curve.matrix`` maps ``K`` control points to
+            positions and derivatives.
+        weights: Eq. 10 weights, the penalty ratio and the length scale.
         clearance: distance from obstacles and the map edge below which a sample counts as
             infeasible (0 is Definition 1 exactly).
         curvature_derivative: ``"dt"`` for ``d(kappa)/dt`` or ``"ds"`` for ``d(kappa)/ds``.
+        dtype: precision of the arithmetic (float32 is about 1.7x faster).
+        curvature_limit: when set, the arc length where |kappa| exceeds it is penalised
+            like the length in obstacles, ``(penalty_ratio - 1) * w1 * L_tight``, so the
+            search steers below the limit (search only; the result reports whether it holds).
     """
 
     def __init__(
         self,
         grid: GridMap,
-        degree: int,
-        samples: int = 1001,
+        curve: SampledCurve,
         weights: CostWeights | None = None,
         clearance: float = 0.0,
         curvature_derivative: Literal["dt", "ds"] = "dt",
         dtype: type[np.floating[Any]] = np.float64,
+        curvature_limit: float | None = None,
     ) -> None:
         if curvature_derivative not in ("dt", "ds"):
             raise ValueError(
                 f"curvature_derivative must be 'dt' or 'ds', got {curvature_derivative!r}"
             )
         self.grid = grid
-        self.degree = int(degree)
-        self.samples = int(samples)
+        self.curve = curve
+        self.samples = curve.samples
+        self.count = int(curve.matrix.shape[1])
         self.weights = weights or CostWeights()
+        self.length_scale = self.weights.scale_for(grid)
         self.curvature_derivative = curvature_derivative
+        self.curvature_limit = curvature_limit
         self.field = obstacle_field(grid, float(clearance))
-        basis = BezierBasis.get(self.degree, self.samples)
         self.dtype = np.dtype(dtype)
-        self._matrix = basis.matrix.astype(self.dtype)
-        step = 1.0 / (self.samples - 1)
-        trapezoid = np.full(self.samples, step)
-        trapezoid[[0, -1]] = 0.5 * step
-        self._trapezoid = trapezoid.astype(self.dtype)
+        self._matrix = curve.matrix.astype(self.dtype)
+        self._trapezoid = curve.weights.astype(self.dtype)
         self._buffers: dict[int, dict[str, FloatArray]] = {}
 
     def _workspace(self, count: int) -> dict[str, FloatArray]:
         """Preallocated buffers for ``count`` curves (reused: allocating them per call costs
-        more than the arithmetic, see ``shared/spec/performance-notes.md``)."""
+        more than the arithmetic, see ``docs/design.md``, "Numerical facts")."""
         work = self._buffers.get(count)
         if work is None:
             shape = (self.samples, count)
@@ -121,18 +148,18 @@ class PathCost:
         return work
 
     def __call__(self, control_points: ArrayLike) -> FloatArray:
-        """Total cost J for control points of shape ``(..., n + 1, 2)``."""
+        """Total cost J for control points of shape ``(..., K, 2)``."""
         return self.breakdown(control_points).total
 
     def breakdown(self, control_points: ArrayLike) -> CostBreakdown:
-        """All terms of J for control points of shape ``(..., n + 1, 2)``."""
+        """All terms of J for control points of shape ``(..., K, 2)``."""
         points = np.asarray(control_points, dtype=np.float64)
-        if points.shape[-2:] != (self.degree + 1, 2):
+        if points.shape[-2:] != (self.count, 2):
             raise ValueError(
-                f"expected control points of shape (..., {self.degree + 1}, 2), got {points.shape}"
+                f"expected control points of shape (..., {self.count}, 2), got {points.shape}"
             )
         batch = points.shape[:-2]
-        flat = points.reshape(-1, self.degree + 1, 2)
+        flat = points.reshape(-1, self.count, 2)
         count = flat.shape[0]
         work = self._workspace(count)
         # One product per coordinate gives position and derivatives of every sample of every
@@ -158,6 +185,10 @@ class PathCost:
             np.abs(cross, out=scratch)
             scratch /= power
             max_kappa = scratch.max(axis=0)  # Eq. 5
+            tight_length = None
+            if self.curvature_limit is not None:
+                tight = scratch > self.curvature_limit
+                tight_length = self._trapezoid @ (tight * speed)
             np.multiply(x1, y3, out=numerator)
             np.multiply(y1, x3, out=scratch)
             numerator -= scratch
@@ -181,11 +212,15 @@ class PathCost:
         bad_length = self._trapezoid @ scratch
 
         w = self.weights
+        scale = self.length_scale
         weighted_length = w.length * length
-        weighted_curvature = w.curvature * max_kappa
-        weighted_dkappa = w.curvature_derivative * max_dkappa
+        weighted_curvature = w.curvature * scale**2 * max_kappa
+        dkappa_scale = scale**3 if self.curvature_derivative == "ds" else scale**2
+        weighted_dkappa = w.curvature_derivative * dkappa_scale * max_dkappa
         penalty = (w.penalty_ratio - 1.0) * w.length * bad_length
         total = weighted_length + weighted_curvature + weighted_dkappa + penalty
+        if tight_length is not None:
+            total = total + (w.penalty_ratio - 1.0) * w.length * tight_length
         total = np.where(np.isnan(total), np.inf, total)
 
         def shaped(values: NDArray[Any]) -> NDArray[Any]:

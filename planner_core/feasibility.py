@@ -12,7 +12,7 @@ Three levels, from fast to exact:
   the curve stays within ``tolerance / 2`` of its polyline (a bound from the second
   derivative's control polygon) and tests that polyline against squares shrunk accordingly,
   so "feasible" means the curve never reaches more than ``tolerance`` into a blocked cell or
-  outside the map (``shared/spec/feasibility.md``).
+  outside the map (``docs/design.md``, "Feasible").
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.spatial import cKDTree
 
 from planner_core.bezier import derivative_control_points, evaluate
 from planner_core.grid_map import GridMap
@@ -31,9 +32,11 @@ __all__ = [
     "CurveCheck",
     "ObstacleField",
     "check_curve",
+    "check_pieces",
     "clearance",
     "dense_sample_count",
     "obstacle_field",
+    "point_clearances",
     "segment_violations",
     "segments_violations",
 ]
@@ -42,6 +45,7 @@ FloatArray = NDArray[np.float64]
 
 _GOOD, _CORNER, _MIXED, _BAD = 0, 1, 2, 3
 _FINE_CELLS = 1 << 20
+_JOIN = 1e-9
 
 
 def _box_distance(low: float, high: float, point: float) -> float:
@@ -55,12 +59,8 @@ def _padded_blocked(grid: GridMap) -> NDArray[np.bool_]:
 
 
 def obstacle_field(grid: GridMap, margin: float) -> ObstacleField:
-    """The (cached) :class:`ObstacleField` of a map for a margin; maps are immutable."""
-    cache: dict[float, ObstacleField] = grid.__dict__.setdefault("_field_cache", {})
-    field = cache.get(margin)
-    if field is None:
-        field = cache[margin] = ObstacleField(grid, margin)
-    return field
+    """The :class:`ObstacleField` of a map for a margin, built once per map and margin."""
+    return grid.derived(("obstacle_field", margin), lambda: ObstacleField(grid, margin))
 
 
 class ObstacleField:
@@ -297,18 +297,53 @@ def segments_violations(
     cells = np.full(n_segments, -1, dtype=np.int64)
 
     a, b, owner = _split_long_segments(first, last, 0.5 * size)
-    padded = _padded_blocked(grid)
-    height, width = padded.shape
-    local_a = (a - np.array(grid.origin)) / size + 1.0
-    local_b = (b - np.array(grid.origin)) / size + 1.0
     reach = max(-shrink, 0.0) / size
     if reach > 0.25:
         raise ValueError("a negative shrink (grown squares) must stay below a quarter cell")
+    # A piece is at most half a cell long per axis, so each of its points lies within
+    # 0.36 cells of an end: ends in cells that keep that much (plus the growth) from every
+    # blocked square clear the piece at once, and only the rest take the exact slab test.
+    roomy = grid.inflate(size * (0.36 + reach))
+    clear = roomy.points_feasible(a) & roomy.points_feasible(b)
+    unsure = np.flatnonzero(~clear)
+    hit_any = np.zeros(a.shape[0], dtype=bool)
+    hit_cell = np.full(a.shape[0], -1, dtype=np.int64)
+    if unsure.size:
+        hit_any[unsure], hit_cell[unsure] = _pieces_meet_blocked(
+            grid, a[unsure], b[unsure], shrink, reach
+        )
+    piece_violated = np.zeros(n_segments, dtype=bool)
+    np.logical_or.at(piece_violated, owner, hit_any)
+    first_cell = np.full(n_segments, -1, dtype=np.int64)
+    order = np.flatnonzero(hit_any)[::-1]
+    first_cell[owner[order]] = hit_cell[order]
+    cells = np.where(piece_violated, first_cell, cells)
+    return violated | piece_violated, cells
+
+
+def _pieces_meet_blocked(
+    grid: GridMap, a: FloatArray, b: FloatArray, shrink: float, reach: float
+) -> tuple[NDArray[np.bool_], NDArray[np.int64]]:
+    """Exact test of short pieces against the 2 x 2 cells of their (grown) bounding boxes.
+
+    The obstacle is the union of the blocked cells (and the outside of the map): a side that
+    a blocked square shares with a blocked neighbour is inside that union, so there the box
+    reaches a hair past the side instead of being shrunk, and a piece running exactly along
+    the edge between two blocked cells meets it.
+    """
+    size = grid.cell_size
+    padded = grid.derived("padded_blocked", lambda: _padded_blocked(grid))
+    height, width = padded.shape
+    origin = np.array(grid.origin)
+    local_a = (a - origin) / size + 1.0
+    local_b = (b - origin) / size + 1.0
     base = np.floor(np.minimum(local_a, local_b) - reach)
     top = np.floor(np.maximum(local_a, local_b) + reach)
     direction = b - a
+    joined = -_JOIN * size
     hit_any = np.zeros(a.shape[0], dtype=bool)
     hit_cell = np.full(a.shape[0], -1, dtype=np.int64)
+    named = np.zeros(a.shape[0], dtype=bool)
     for ox in (0, 1):
         for oy in (0, 1):
             col = base[:, 0] + ox
@@ -317,19 +352,30 @@ def segments_violations(
             ci = np.clip(col, 0, width - 1).astype(np.int64)
             ri = np.clip(row, 0, height - 1).astype(np.int64)
             candidate &= padded[ri, ci]
-            low = np.stack([col - 1.0, row - 1.0], axis=-1) * size + np.array(grid.origin)
-            hit = candidate & _segment_meets_box(a, direction, low + shrink, low + size - shrink)
+            low = np.stack([col - 1.0, row - 1.0], axis=-1) * size + origin
+            left = padded[ri, np.maximum(ci - 1, 0)]
+            right = padded[ri, np.minimum(ci + 1, width - 1)]
+            below = padded[np.maximum(ri - 1, 0), ci]
+            above = padded[np.minimum(ri + 1, height - 1), ci]
+            lower = low + np.stack(
+                [np.where(left, joined, shrink), np.where(below, joined, shrink)], axis=-1
+            )
+            upper = (
+                low
+                + size
+                - np.stack(
+                    [np.where(right, joined, shrink), np.where(above, joined, shrink)], axis=-1
+                )
+            )
+            hit = candidate & _segment_meets_box(a, direction, lower, upper)
             inside_map = (ci >= 1) & (ci <= width - 2) & (ri >= 1) & (ri <= height - 2)
             number = np.where(inside_map, (ri - 1) * grid.width + (ci - 1), -1)
-            hit_cell = np.where(hit & ~hit_any, number, hit_cell)
+            # name the cell a piece enters itself rather than one whose shared side it grazes
+            own = hit & _segment_meets_box(a, direction, low + shrink, low + size - shrink)
+            hit_cell = np.where((own & ~named) | (hit & ~hit_any), number, hit_cell)
+            named |= own
             hit_any |= hit
-    piece_violated = np.zeros(n_segments, dtype=bool)
-    np.logical_or.at(piece_violated, owner, hit_any)
-    first_cell = np.full(n_segments, -1, dtype=np.int64)
-    order = np.flatnonzero(hit_any)[::-1]
-    first_cell[owner[order]] = hit_cell[order]
-    cells = np.where(piece_violated, first_cell, cells)
-    return violated | piece_violated, cells
+    return hit_any, hit_cell
 
 
 def _segment_meets_box(
@@ -348,27 +394,70 @@ def _segment_meets_box(
     return (enter < leave) & (leave > 0.0) & (enter < 1.0) & (high > low).all(axis=-1)
 
 
-def clearance(grid: GridMap, points: ArrayLike, chunk: int = 2048) -> float:
-    """Smallest distance from the points to a blocked cell (0 when a point is inside one)."""
-    xy = np.asarray(points, dtype=np.float64).reshape(-1, 2)
-    padded = _padded_blocked(grid)[1:-1, 1:-1]
-    if not padded.any():
-        return math.inf
-    free_next = np.zeros_like(padded)
+def _boundary_tree(grid: GridMap) -> tuple[cKDTree | None, FloatArray]:
+    """A k-d tree of the centres of blocked cells with a free 4-neighbour (or of all blocked)."""
     ring = np.pad(~grid.blocked, 1, constant_values=False)
-    free_next |= ring[:-2, 1:-1] | ring[2:, 1:-1] | ring[1:-1, :-2] | ring[1:-1, 2:]
+    free_next = ring[:-2, 1:-1] | ring[2:, 1:-1] | ring[1:-1, :-2] | ring[1:-1, 2:]
     rows, cols = np.nonzero(grid.blocked & free_next)
     if rows.size == 0:
         rows, cols = np.nonzero(grid.blocked)
+    if rows.size == 0:
+        return None, np.empty((0, 2))
     x0, y0 = grid.origin
-    lo = np.stack([x0 + cols * grid.cell_size, y0 + rows * grid.cell_size], axis=-1)
-    hi = lo + grid.cell_size
-    best = math.inf
-    for start in range(0, xy.shape[0], chunk):
-        p = xy[start : start + chunk, None, :]
-        gap = np.maximum(np.maximum(lo - p, p - hi), 0.0)
-        best = min(best, float(np.hypot(gap[..., 0], gap[..., 1]).min()))
+    size = grid.cell_size
+    lows = np.stack([x0 + cols * size, y0 + rows * size], axis=-1)
+    return cKDTree(lows + 0.5 * size), lows
+
+
+def _square_distance(points: FloatArray, lows: FloatArray, size: float) -> FloatArray:
+    """Distance from each point to the square ``[low, low + size]^2`` paired with it."""
+    gap = np.maximum(np.maximum(lows - points, points - (lows + size)), 0.0)
+    return np.asarray(np.hypot(gap[..., 0], gap[..., 1]))
+
+
+def point_clearances(grid: GridMap, points: ArrayLike, cap: float = math.inf) -> FloatArray:
+    """Distance from each point to the nearest blocked cell (0 inside one), up to ``cap``.
+
+    Exact below ``cap``: the k-d tree of boundary cells (built once per map) gives each
+    point's nearest cell centre; a blocked square can be nearer than that cell's square only
+    if its centre lies within half a cell diagonal more, so only those are measured.
+    """
+    xy = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    tree, lows = grid.derived("boundary_tree", lambda: _boundary_tree(grid))
+    if tree is None or xy.size == 0:
+        return np.full(xy.shape[0], math.inf)
+    size = grid.cell_size
+    reach = size * math.sqrt(0.5)
+    _, nearest = tree.query(xy)
+    best = np.minimum(_square_distance(xy, lows[nearest], size), cap)
+    neighbours = tree.query_ball_point(xy, best + reach)
+    counts = np.fromiter((len(n) for n in neighbours), dtype=np.int64, count=len(neighbours))
+    owners = np.repeat(np.arange(xy.shape[0]), counts)
+    cells = np.concatenate([np.asarray(n, dtype=np.int64) for n in neighbours])
+    np.minimum.at(best, owners, _square_distance(xy[owners], lows[cells], size))
+    inside = grid.cell_of(xy[:, 0], xy[:, 1]) >= 0
+    best[inside & ~grid.points_feasible(xy)] = 0.0
     return best
+
+
+def clearance(grid: GridMap, points: ArrayLike) -> float:
+    """Smallest distance from the points to a blocked cell (0 when a point is inside one).
+
+    Exact, as :func:`point_clearances`, but only the points that may hold the minimum are
+    measured in full.
+    """
+    xy = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    tree, lows = grid.derived("boundary_tree", lambda: _boundary_tree(grid))
+    if tree is None or xy.size == 0:
+        return math.inf
+    inside = grid.cell_of(xy[:, 0], xy[:, 1]) >= 0
+    if np.any(inside & ~grid.points_feasible(xy)):
+        return 0.0
+    reach = grid.cell_size * math.sqrt(0.5)
+    centre_distance, nearest = tree.query(xy)
+    best = float(_square_distance(xy, lows[nearest], grid.cell_size).min())
+    contenders = xy[centre_distance - reach <= best]
+    return min(best, float(point_clearances(grid, contenders, best).min(initial=best)))
 
 
 @dataclass(frozen=True)
@@ -411,40 +500,80 @@ def check_curve(
     tolerance: float = 1e-6,
     coarse_chord: float | None = None,
 ) -> CurveCheck:
-    """Exact feasibility verdict for one Bezier curve (``shared/spec/feasibility.md``).
-
-    Two levels: a coarse polyline whose chords stay within ``coarse_chord`` of the curve
-    (default 1 % of a cell) is tested against blocked squares grown by that much; the t
-    intervals it cannot clear are re-sampled finely enough (chord error ``tolerance / 2``) and
-    tested against squares shrunk by ``tolerance / 2``, so the curve is reported infeasible
-    exactly when it reaches more than ``tolerance`` into a blocked cell or beyond the map edge.
-    """
+    """Exact feasibility verdict for one Bezier curve (``docs/design.md``, "Feasible")."""
     points = np.asarray(control_points, dtype=np.float64)
+    return check_pieces(grid, points[None], np.array([0.0, 1.0]), tolerance, coarse_chord)
+
+
+def check_pieces(
+    grid: GridMap,
+    pieces: ArrayLike,
+    breaks: ArrayLike,
+    tolerance: float = 1e-6,
+    coarse_chord: float | None = None,
+) -> CurveCheck:
+    """Exact feasibility verdict for a chain of Bezier pieces ``(P, n + 1, 2)``.
+
+    Piece ``j`` covers the global parameters ``breaks[j] .. breaks[j + 1]``. Two levels: a
+    coarse polyline whose chords stay within ``coarse_chord`` of each piece (default 1 % of a
+    cell) is tested against blocked squares grown by that much; the intervals it cannot clear
+    are re-sampled finely enough (chord error ``tolerance / 2``) and tested against squares
+    shrunk by ``tolerance / 2``, so the curve is reported infeasible exactly when it reaches
+    more than ``tolerance`` into a blocked cell or beyond the map edge. Violations are given
+    in the global parameter, located to about 1/40 of a cell (samples are also at most half
+    a cell apart, and a twentieth in the re-sampled intervals).
+    """
+    chain = np.asarray(pieces, dtype=np.float64)
+    spans = np.asarray(breaks, dtype=np.float64)
     chord = 0.5 * tolerance
     coarse_tol = 0.01 * grid.cell_size if coarse_chord is None else coarse_chord
-    coarse_count = dense_sample_count(points, coarse_tol)
-    coarse_t = np.linspace(0.0, 1.0, coarse_count)
-    coarse = evaluate(points, coarse_t)
-    unsure, _ = segment_violations(grid, coarse, shrink=-coarse_tol)
+    polygon = np.linalg.norm(np.diff(chain, axis=-2), axis=-1).sum(axis=-1)
+    steps = np.ceil(polygon / (0.5 * grid.cell_size)).astype(np.int64) + 1
+    coarse_u = [
+        np.linspace(0.0, 1.0, max(dense_sample_count(p, coarse_tol), int(n)))
+        for p, n in zip(chain, steps, strict=True)
+    ]
+    coarse = [evaluate(p, u) for p, u in zip(chain, coarse_u, strict=True)]
+    owner = np.concatenate([np.full(u.size - 1, j) for j, u in enumerate(coarse_u)])
+    left = np.concatenate([u[:-1] for u in coarse_u])
+    right = np.concatenate([u[1:] for u in coarse_u])
+    unsure, _ = segments_violations(
+        grid,
+        np.concatenate([c[:-1] for c in coarse]),
+        np.concatenate([c[1:] for c in coarse]),
+        shrink=-coarse_tol,
+    )
+    samples = sum(u.size for u in coarse_u)
     runs: list[tuple[float, float, int]] = []
-    samples = coarse_count
-    if unsure.any():
-        fine_count = dense_sample_count(points, chord)
-        left, right = coarse_t[:-1][unsure], coarse_t[1:][unsure]
-        per = np.maximum(2, np.ceil((right - left) * (fine_count - 1)).astype(np.int64) + 1)
-        owner = np.repeat(np.arange(per.size), per)
-        step = np.arange(owner.size) - np.repeat(np.cumsum(per) - per, per)
-        t = left[owner] + (right - left)[owner] * step / (per[owner] - 1)
-        polyline = evaluate(points, t)
-        violated, cells = segment_violations(grid, polyline, shrink=tolerance - chord)
-        violated &= owner[:-1] == owner[1:]  # no segment joins two separate intervals
-        samples += int(t.size)
-        if violated.any():
-            flags = np.concatenate([[False], violated, [False]])
-            starts = np.flatnonzero(~flags[:-1] & flags[1:])
-            ends = np.flatnonzero(flags[:-1] & ~flags[1:])
-            for first, end in zip(starts, ends, strict=True):
-                named = cells[first:end][cells[first:end] >= 0]
-                runs.append((float(t[first]), float(t[end]), int(named[0]) if named.size else -1))
-    distance = 0.0 if runs else clearance(grid, evaluate(points, np.linspace(0.0, 1.0, 1001)))
-    return CurveCheck(not runs, samples, runs, distance)
+    for piece in np.unique(owner[unsure]):
+        mine = unsure & (owner == piece)
+        fine_count = max(dense_sample_count(chain[piece], chord), int(20 * steps[piece]))
+        lo, hi = left[mine], right[mine]
+        per = np.maximum(2, np.ceil((hi - lo) * (fine_count - 1)).astype(np.int64) + 1)
+        interval = np.repeat(np.arange(per.size), per)
+        step = np.arange(interval.size) - np.repeat(np.cumsum(per) - per, per)
+        u = lo[interval] + (hi - lo)[interval] * step / (per[interval] - 1)
+        violated, cells = segment_violations(
+            grid, evaluate(chain[piece], u), shrink=tolerance - chord
+        )
+        violated &= interval[:-1] == interval[1:]  # no segment joins two separate intervals
+        samples += int(u.size)
+        if not violated.any():
+            continue
+        t = spans[piece] + u * (spans[piece + 1] - spans[piece])
+        flags = np.concatenate([[False], violated, [False]])
+        for first, end in zip(
+            np.flatnonzero(~flags[:-1] & flags[1:]),
+            np.flatnonzero(flags[:-1] & ~flags[1:]),
+            strict=True,
+        ):
+            named = cells[first:end][cells[first:end] >= 0]
+            runs.append((float(t[first]), float(t[end]), int(named[0]) if named.size else -1))
+    merged: list[tuple[float, float, int]] = []
+    for run in sorted(runs):  # runs of neighbouring intervals are one collision
+        if merged and run[0] <= merged[-1][1] + 1e-12:
+            merged[-1] = (merged[-1][0], max(merged[-1][1], run[1]), merged[-1][2])
+        else:
+            merged.append(run)
+    distance = 0.0 if merged else clearance(grid, np.concatenate(coarse))
+    return CurveCheck(not merged, samples, merged, distance)

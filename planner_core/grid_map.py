@@ -12,9 +12,9 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Hashable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -22,6 +22,9 @@ from numpy.typing import ArrayLike, NDArray
 __all__ = ["BUILTIN_MAPS", "DEFAULT_MAX_CELLS", "BuiltinMap", "GridMap", "MapError"]
 
 DEFAULT_MAX_CELLS = 4_000_000
+MAX_DERIVED = 16
+
+T = TypeVar("T")
 
 
 class MapError(ValueError):
@@ -87,6 +90,26 @@ class GridMap:
         """``(x_min, x_max, y_min, y_max)`` of the map in world units."""
         x0, y0 = self.origin
         return (x0, x0 + self.width * self.cell_size, y0, y0 + self.height * self.cell_size)
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickled without the derived values (a worker rebuilds what it needs)."""
+        return {k: v for k, v in self.__dict__.items() if k != "_derived"}
+
+    def derived(self, key: Hashable, build: Callable[[], T]) -> T:
+        """A value derived from this map (a field, an inflated copy), built once and kept.
+
+        Maps are immutable, so whatever is built from one stays valid as long as the map does;
+        a caller that keeps a map (a worker's cache of stored maps) keeps its fields too. At
+        most ``MAX_DERIVED`` values are kept; the oldest goes first.
+        """
+        cache: dict[Hashable, Any] = self.__dict__.setdefault("_derived", {})
+        if key in cache:
+            return cache[key]  # type: ignore[no-any-return]
+        value = build()
+        while len(cache) >= MAX_DERIVED:
+            cache.pop(next(iter(cache)))
+        cache[key] = value
+        return value
 
     @property
     def blocked_cells(self) -> NDArray[np.int64]:
@@ -265,6 +288,9 @@ class GridMap:
             raise MapError(f"inflation radius must be >= 0, got {radius}", "inflation_radius")
         if radius == 0:
             return self
+        return self.derived(("inflate", radius), lambda: self._inflated(radius))
+
+    def _inflated(self, radius: float) -> GridMap:
         reach = math.ceil(radius / self.cell_size)
         grown = self.blocked.copy()
         height, width = self.blocked.shape

@@ -21,6 +21,7 @@ from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag
 from planner_core.cost import CostWeights
 from planner_core.grid_map import BUILTIN_MAPS, DEFAULT_MAX_CELLS, GridMap, MapError
 from planner_core.kinematics import wheel_profile
+from planner_core.methods import COMPOSITE_SAMPLES_CAP
 from planner_core.optimize import ALGORITHMS
 from planner_core.planner import (
     AttemptReport,
@@ -126,14 +127,28 @@ MapSpec = Annotated[
 class CurveOptions(Strict):
     """The curve: its size and how densely it is sampled."""
 
-    method: Literal["bezier", "cubic_segments"] = Field(
-        "bezier", description="one high-degree Bezier curve, or the paper's cubic segments [26]"
+    method: Literal["auto", "bezier", "composite", "cubic_segments"] = Field(
+        "auto",
+        description="auto: the single Bezier curve where it is feasible, else the composite "
+        "curve; bezier: one high-degree Bezier curve (the paper's method); composite: a chain "
+        "of quintic Bezier pieces with continuous curvature and d kappa/ds; cubic_segments: "
+        "the paper's comparison method [26]",
     )
     control_points: int = Field(7, ge=3, description="n + 1 control points (paper: 7)")
     waypoints: int = Field(5, ge=1, le=50, description="way points of the cubic-segments method")
-    samples: int = Field(1001, ge=2, le=100_001, description="samples of the returned path")
+    max_pieces: int = Field(64, ge=1, le=500, description="most pieces of a composite curve")
+    samples: int | None = Field(
+        None,
+        ge=2,
+        le=100_001,
+        description="samples of the returned path (default 1001, or one per half cell of path)",
+    )
     search_samples: int | None = Field(
-        None, ge=16, le=10_001, description="samples during the search (256; paper method 1001)"
+        None,
+        ge=16,
+        le=10_001,
+        description="samples during the search (single curve 256, paper method 1001, composite "
+        "about one per 1.5 cells of route)",
     )
     curvature_derivative: Literal["dt", "ds"] = "dt"
     max_curvature: Positive | None = Field(None, description="limit on max |curvature|")
@@ -158,6 +173,12 @@ class Weights(Strict):
     curvature: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 10000.0
     curvature_derivative: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 1000.0
     penalty_ratio: Annotated[float, Field(ge=1, allow_inf_nan=False)] = 30.0
+    length_scale: Positive | None = Field(
+        None,
+        description="the cost's length scale l in map units (curvature terms weigh w2 l^2 and "
+        "w3 l^2, so J scales with the map's unit); default cell_size / 10, the paper's cells "
+        "drawn 10 units wide; paper_method uses 1",
+    )
 
 
 class SearchOptions(Strict):
@@ -175,7 +196,12 @@ class SearchOptions(Strict):
         None, description="search margin from obstacles, map units (default 5 % of a cell)"
     )
     bounds_margin: Annotated[float, Field(ge=0, allow_inf_nan=False)] | None = None
-    inflation_radius: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 0.0
+    route_margin: Annotated[float, Field(ge=0, allow_inf_nan=False)] | None = Field(
+        None, description="how far the grid route keeps from obstacles where it can (2 cells)"
+    )
+    inflation_radius: float = Field(
+        0.0, ge=0, allow_inf_nan=False, description="robot radius, map units (metres on ROS maps)"
+    )
 
 
 class KinematicsOptions(Strict):
@@ -373,10 +399,15 @@ def plan_settings(request: PlanRequest) -> PlanSettings:
     """PlanSettings for a request (the paper method when ``search.paper_method``)."""
     curve, opt, search = request.curve, request.optimizer, request.search
     base = PlanSettings.paper() if search.paper_method else PlanSettings()
+    method = "bezier" if search.paper_method and curve.method == "auto" else curve.method
+    weights = request.weights.model_dump()
+    if weights["length_scale"] is None:
+        weights["length_scale"] = base.weights.length_scale
     overrides: dict[str, Any] = {
-        "method": curve.method,
+        "method": method,
         "control_points": curve.control_points,
         "waypoints": curve.waypoints,
+        "max_pieces": curve.max_pieces,
         "samples": curve.samples,
         "curvature_derivative": curve.curvature_derivative,
         "max_curvature": curve.max_curvature,
@@ -385,14 +416,14 @@ def plan_settings(request: PlanRequest) -> PlanSettings:
         "algorithm": opt.algorithm,
         "algorithm_options": dict(opt.options),
         "seed": opt.seed,
-        "weights": CostWeights(**request.weights.model_dump()),
+        "weights": CostWeights(**weights),
         "inflation_radius": search.inflation_radius,
         "time_budget_s": request.time_budget_s,
     }
     if curve.search_samples is not None:
         overrides["search_samples"] = curve.search_samples
     optional = ("initialization", "grid_fraction", "max_attempts", "degree_step", "clearance")
-    for name in (*optional, "penalty_growth", "bounds_margin"):
+    for name in (*optional, "penalty_growth", "bounds_margin", "route_margin"):
         value = getattr(search, name)
         if value is not None:
             overrides[name] = value
@@ -404,12 +435,17 @@ def plan_settings(request: PlanRequest) -> PlanSettings:
 
 
 def plan_work(settings: PlanSettings) -> int:
-    """``swarm_size x iterations x search_samples x pieces x max_attempts``: a plan's size."""
+    """``swarm_size x iterations x search_samples x pieces x max_attempts``: a plan's size.
+
+    Without explicit search samples the method's largest choice counts (the composite
+    curve's cap).
+    """
     pieces = settings.waypoints + 2 if settings.method == "cubic_segments" else 1
+    default = 256 if settings.method in ("bezier", "cubic_segments") else COMPOSITE_SAMPLES_CAP
     return (
         settings.swarm_size
         * settings.iterations
-        * settings.search_samples
+        * (settings.search_samples or default)
         * pieces
         * settings.max_attempts
     )
@@ -421,6 +457,8 @@ _FIELD_GROUPS = {
     "samples": "curve",
     "search_samples": "curve",
     "method": "curve",
+    "max_pieces": "curve",
+    "length_scale": "weights",
     "swarm_size": "optimizer",
     "iterations": "optimizer",
     "algorithm": "optimizer",
@@ -442,7 +480,7 @@ def prepare_plan(request: PlanRequest, limits: Limits | None = None) -> Prepared
     limits = limits or Limits()
     settings = plan_settings(request)
     cap = limits.max_control_points
-    if settings.method == "bezier" and settings.control_points > cap:
+    if settings.method in ("auto", "bezier") and settings.control_points > cap:
         raise RequestError(
             f"curve.control_points {settings.control_points} is over the limit of {cap}",
             "body.curve.control_points",

@@ -5,9 +5,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from planner_core.bezier import sample_curve
+from planner_core.bezier import BezierBasis, sample_curve
 from planner_core.cost import CostWeights, PathCost
+from planner_core.curves import SampledCurve
 from planner_core.grid_map import GridMap
+
+
+def _bezier(degree: int, samples: int) -> SampledCurve:
+    basis = BezierBasis.get(degree, samples)
+    weights = np.full(samples, 1.0 / (samples - 1))
+    weights[[0, -1]] *= 0.5
+    return SampledCurve(basis.t, basis.matrix, weights)
 
 
 def _swarm(seed: int = 0, count: int = 12) -> np.ndarray:
@@ -18,7 +26,7 @@ def _swarm(seed: int = 0, count: int = 12) -> np.ndarray:
 
 
 def test_breakdown_terms_sum_to_total(paper_map: GridMap) -> None:
-    cost = PathCost(paper_map, 6, 501, clearance=0.5)
+    cost = PathCost(paper_map, _bezier(6, 501), clearance=0.5)
     b = cost.breakdown(_swarm())
     np.testing.assert_allclose(
         b.weighted_length + b.weighted_curvature + b.weighted_curvature_derivative + b.penalty,
@@ -30,21 +38,21 @@ def test_breakdown_terms_sum_to_total(paper_map: GridMap) -> None:
 
 def test_terms_match_the_sampled_geometry(paper_map: GridMap) -> None:
     points = _swarm(1, 3)
-    b = PathCost(paper_map, 6, 1001).breakdown(points)
+    b = PathCost(paper_map, _bezier(6, 1001)).breakdown(points)
     samples = sample_curve(points, 1001)
     np.testing.assert_allclose(b.length, samples.arc_length[:, -1], rtol=1e-5)
     np.testing.assert_allclose(b.max_curvature, np.abs(samples.curvature).max(axis=1), rtol=1e-12)
     np.testing.assert_allclose(
         b.max_curvature_derivative, np.abs(samples.curvature_derivative).max(axis=1), rtol=1e-10
     )
-    ds = PathCost(paper_map, 6, 1001, curvature_derivative="ds").breakdown(points)
+    ds = PathCost(paper_map, _bezier(6, 1001), curvature_derivative="ds").breakdown(points)
     np.testing.assert_allclose(
         ds.max_curvature_derivative, np.abs(samples.curvature_derivative_ds).max(axis=1), rtol=1e-10
     )
 
 
 def test_batched_cost_equals_one_particle_at_a_time(paper_map: GridMap) -> None:
-    cost = PathCost(paper_map, 6, 301, clearance=1.0)
+    cost = PathCost(paper_map, _bezier(6, 301), clearance=1.0)
     swarm = _swarm(2, 9)
     batched = cost(swarm)
     singles = np.array([cost(p[None])[0] for p in swarm])
@@ -55,7 +63,7 @@ def test_batched_cost_equals_one_particle_at_a_time(paper_map: GridMap) -> None:
 def test_penalty_counts_blocked_length(paper_map: GridMap) -> None:
     # The straight diagonal crosses blocked cell 204 for 10*sqrt(2) units.
     line = np.linspace([5.0, 5.0], [155.0, 155.0], 7)[None]
-    b = PathCost(paper_map, 6, 20001, CostWeights(penalty_ratio=30)).breakdown(line)
+    b = PathCost(paper_map, _bezier(6, 20001), CostWeights(penalty_ratio=30)).breakdown(line)
     assert b.max_curvature[0] == pytest.approx(0, abs=1e-12)
     assert b.infeasible_length[0] == pytest.approx(10 * np.sqrt(2), abs=0.02)
     assert b.total[0] == pytest.approx(150 * np.sqrt(2) + 29 * 10 * np.sqrt(2), abs=0.6)
@@ -63,9 +71,48 @@ def test_penalty_counts_blocked_length(paper_map: GridMap) -> None:
 
 def test_degenerate_curve_costs_infinity(paper_map: GridMap) -> None:
     flat = np.full((1, 7, 2), 5.0)
-    assert np.isinf(PathCost(paper_map, 6, 11)(flat)[0])
+    assert np.isinf(PathCost(paper_map, _bezier(6, 11))(flat)[0])
 
 
 def test_shape_is_checked(paper_map: GridMap) -> None:
     with pytest.raises(ValueError):
-        PathCost(paper_map, 6, 11)(np.zeros((2, 5, 2)))
+        PathCost(paper_map, _bezier(6, 11))(np.zeros((2, 5, 2)))
+
+
+def test_cost_is_scale_free(paper_map: GridMap) -> None:
+    """The same map and curves drawn in units 10x smaller: every term, and J, scale by 1/10."""
+    small = GridMap(paper_map.blocked, 1.0)
+    swarm = _swarm(5, 6)
+    for derivative in ("dt", "ds"):
+        big = PathCost(paper_map, _bezier(6, 501), curvature_derivative=derivative)
+        tiny = PathCost(small, _bezier(6, 501), curvature_derivative=derivative)
+        a, b = big.breakdown(swarm), tiny.breakdown(swarm / 10)
+        for name in ("total", "weighted_length", "weighted_curvature", "penalty"):
+            np.testing.assert_allclose(getattr(b, name), getattr(a, name) / 10, rtol=1e-9)
+        np.testing.assert_allclose(
+            b.weighted_curvature_derivative, a.weighted_curvature_derivative / 10, rtol=1e-9
+        )
+        np.testing.assert_allclose(b.max_curvature, a.max_curvature * 10, rtol=1e-9)
+
+
+def test_paper_map_keeps_the_literal_weights(paper_map: GridMap) -> None:
+    swarm = _swarm(6, 4)
+    default = PathCost(paper_map, _bezier(6, 301)).breakdown(swarm)
+    literal = PathCost(paper_map, _bezier(6, 301), CostWeights(length_scale=1.0)).breakdown(swarm)
+    np.testing.assert_array_equal(default.total, literal.total)  # l = cell_size / 10 = 1
+    np.testing.assert_allclose(default.weighted_curvature, 10000 * default.max_curvature)
+    scaled = PathCost(paper_map, _bezier(6, 301), CostWeights(length_scale=2.0)).breakdown(swarm)
+    np.testing.assert_allclose(scaled.weighted_curvature, 4 * default.weighted_curvature)
+
+
+def test_curvature_limit_steers_the_search(paper_map: GridMap) -> None:
+    swarm = _swarm(7, 5)
+    free = PathCost(paper_map, _bezier(6, 301)).breakdown(swarm)
+    limit = float(np.median(free.max_curvature))
+    limited = PathCost(paper_map, _bezier(6, 301), curvature_limit=limit).breakdown(swarm)
+    samples = sample_curve(swarm, 301)
+    tight = (np.abs(samples.curvature) > limit) * samples.speed
+    weights = np.full(301, 1 / 300)
+    weights[[0, -1]] /= 2
+    np.testing.assert_allclose(limited.total - free.total, 29 * tight @ weights, rtol=1e-7)
+    assert np.any(free.max_curvature > limit) and np.any(free.max_curvature <= limit)

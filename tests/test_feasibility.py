@@ -6,7 +6,14 @@ import numpy as np
 import pytest
 
 from planner_core.bezier import evaluate
-from planner_core.feasibility import ObstacleField, check_curve, clearance, segment_violations
+from planner_core.feasibility import (
+    ObstacleField,
+    check_curve,
+    check_pieces,
+    clearance,
+    point_clearances,
+    segment_violations,
+)
 from planner_core.grid_map import GridMap
 
 
@@ -84,3 +91,41 @@ def test_clearance_of_points(paper_map: GridMap) -> None:
     # Cell 7 spans x 70..80, y 0..10; a point at (65, 5) is 5 units from it.
     assert clearance(paper_map, np.array([[65.0, 5.0]])) == pytest.approx(5.0)
     assert clearance(paper_map, np.array([[75.0, 5.0]])) == 0.0
+
+
+def test_the_edge_between_two_blocked_cells_is_inside_the_obstacle(paper_map: GridMap) -> None:
+    # y = 100 runs between blocked rows 144-151 and 160-167: inside their union, not touching.
+    assert not check_curve(paper_map, [[5.0, 100.0], [155.0, 100.0]]).feasible
+    assert not check_curve(paper_map, [[5.0, 100.5], [155.0, 100.5]]).feasible
+    # x = 70 between free cell 54 and blocked cell 55: touching an obstacle's edge is allowed
+    assert check_curve(paper_map, [[70.0, 31.0], [70.0, 39.0]]).feasible
+    # y = 40 between blocked cells 55 and 71
+    along, cells = segment_violations(paper_map, np.array([[72.0, 40.0], [78.0, 40.0]]))
+    assert along.tolist() == [True] and cells[0] in (55, 71)
+
+
+def test_point_clearances_match_brute_force(paper_map: GridMap) -> None:
+    rng = np.random.default_rng(11)
+    points = rng.uniform(-5, 165, (400, 2))
+    rows, cols = np.nonzero(paper_map.blocked)
+    low = np.stack([cols * 10.0, rows * 10.0], axis=-1)
+    gap = np.maximum(np.maximum(low[None] - points[:, None], points[:, None] - (low[None] + 10)), 0)
+    brute = np.hypot(gap[..., 0], gap[..., 1]).min(axis=1)
+    inside = paper_map.cell_of(points[:, 0], points[:, 1]) >= 0
+    blocked = inside & ~paper_map.points_feasible(points)
+    brute[blocked] = 0.0
+    np.testing.assert_allclose(point_clearances(paper_map, points), brute, atol=1e-12)
+    assert clearance(paper_map, points) == pytest.approx(brute.min(), abs=1e-12)
+
+
+def test_chain_verdict_maps_violations_to_the_global_parameter(paper_map: GridMap) -> None:
+    line = np.linspace([5.0, 5.0], [155.0, 155.0], 7)  # crosses blocked cell 204
+    halves = np.stack([line, line])  # the same segment twice, as two pieces of a chain
+    halves[0] = np.linspace([5.0, 5.0], [80.0, 80.0], 7)
+    halves[1] = np.linspace([80.0, 80.0], [155.0, 155.0], 7)
+    check = check_pieces(paper_map, halves, np.array([0.0, 0.25, 1.0]))
+    assert not check.feasible and [v[2] for v in check.violations] == [204]
+    t_start, t_end, _ = check.violations[0]
+    # cell 204 spans x 120-130, i.e. 40/75 .. 50/75 of the second piece (t from 0.25 to 1)
+    assert t_start == pytest.approx(0.25 + 0.75 * 40 / 75, abs=1e-3)
+    assert t_end == pytest.approx(0.25 + 0.75 * 50 / 75, abs=1e-3)

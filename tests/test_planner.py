@@ -87,14 +87,99 @@ def _serpentine() -> GridMap:
     return GridMap.from_occupancy([[int(c) for c in row] for row in reversed(rows)], 1.0)
 
 
-def test_infeasible_status_when_the_only_passage_is_too_tight() -> None:
+def test_one_bezier_curve_cannot_follow_a_winding_corridor() -> None:
     grid = _serpentine()
-    settings = PlanSettings(seed=1, iterations=60, swarm_size=30, max_attempts=2, clearance=0.0)
+    settings = PlanSettings(
+        seed=1, method="bezier", iterations=60, swarm_size=30, max_attempts=2, clearance=0.0
+    )
     result = plan(grid, (1.5, 1.5), (1.5, 7.5), settings)
     assert result.status == "infeasible" and not result.feasible
     assert result.violations and len(result.attempts) == 2
     assert [a.control_points for a in result.attempts] == [7, 9]
     assert "collides" in result.message
+
+
+@pytest.mark.parametrize("method", ["composite", "auto"])
+def test_composite_curve_threads_a_corridor_with_many_turns(method: str) -> None:
+    grid = _serpentine()
+    result = plan(grid, (1.5, 1.5), (1.5, 7.5), PlanSettings(seed=1, method=method))
+    assert result.feasible and result.status == "succeeded" and result.method == "composite"
+    assert result.requested_method == method
+    assert result.segments is not None and result.knots is not None
+    pieces = result.segments
+    assert pieces.shape[1:] == (6, 2)  # quintic Bezier pieces
+    np.testing.assert_allclose(pieces[:-1, -1], pieces[1:, 0], atol=1e-9)
+    assert result.joint_curvature_jumps is not None
+    assert result.joint_curvature_derivative_jumps is not None
+    assert result.joint_curvature_jumps.max() < 1e-6
+    assert result.joint_curvature_derivative_jumps.max() < 1e-4
+    points = np.stack([result.x, result.y], axis=-1)
+    assert grid.points_feasible(points).all()
+    # the profiles agree with each other: kappa changes by the integral of d kappa / ds
+    increments = np.diff(result.curvature)
+    integral = 0.5 * (result.curvature_derivative_ds[1:] + result.curvature_derivative_ds[:-1])
+    integral *= np.diff(result.s)
+    assert np.abs(increments - integral).max() < 0.02 * np.abs(result.curvature).max()
+    assert result.s[-1] == pytest.approx(result.cost["length"], rel=1e-3)
+
+
+def test_composite_plan_is_deterministic_per_seed() -> None:
+    grid = _serpentine()
+    settings = PlanSettings(seed=5, method="composite", iterations=40)
+    a = plan(grid, (1.5, 1.5), (1.5, 7.5), settings)
+    b = plan(grid, (1.5, 1.5), (1.5, 7.5), settings)
+    np.testing.assert_array_equal(a.control_points, b.control_points)
+    np.testing.assert_array_equal(a.history, b.history)
+    assert a.cost == b.cost
+    c = plan(grid, (1.5, 1.5), (1.5, 7.5), PlanSettings(seed=6, method="composite", iterations=40))
+    assert not np.array_equal(a.control_points, c.control_points)
+
+
+@pytest.mark.parametrize("method", ["bezier", "composite"])
+def test_same_map_in_another_unit_gives_the_same_path_up_to_scale(
+    paper_map: GridMap, method: str
+) -> None:
+    """Cells 10 units wide or 1.25 (a power of two apart, so every rounding scales too)."""
+    small = GridMap(paper_map.blocked, 1.25)
+    start, goal = np.array(CASES["II"][0]), np.array(CASES["II"][1])
+    settings = PlanSettings(seed=3, method=method)  # type: ignore[arg-type]
+    big = plan(paper_map, start, goal, settings)
+    tiny = plan(small, start / 8, goal / 8, settings)
+    assert big.feasible and tiny.feasible
+    np.testing.assert_array_equal(tiny.control_points * 8, big.control_points)
+    for name in ("total", "length", "weighted_curvature", "weighted_curvature_derivative"):
+        assert tiny.cost[name] * 8 == big.cost[name]
+    assert tiny.max_curvature == big.max_curvature * 8
+
+
+def test_metres_and_centimetres_plan_alike(paper_map: GridMap) -> None:
+    """The paper's map with 0.05 m cells and with 5 cm cells: the same quality up to scale."""
+    metres = GridMap(paper_map.blocked, 0.05)
+    centimetres = GridMap(paper_map.blocked, 5.0)
+    start, goal = np.array(CASES["I"][0]) / 10, np.array(CASES["I"][1]) / 10
+    a = plan(metres, start * 0.05, goal * 0.05, PlanSettings(seed=2))
+    b = plan(centimetres, start * 5, goal * 5, PlanSettings(seed=2))
+    assert a.feasible and b.feasible and a.method == b.method
+    assert b.cost["total"] == pytest.approx(100 * a.cost["total"], rel=0.02)
+    assert b.cost["length"] == pytest.approx(100 * a.cost["length"], rel=0.02)
+
+
+def test_a_door_narrower_than_the_robot_gives_a_clear_infeasible_result() -> None:
+    blocked = np.zeros((13, 20), dtype=int)
+    blocked[6] = 1
+    blocked[6, 8:12] = 0  # a door 0.4 m wide in a wall across a map of 0.1 m cells
+    grid = GridMap.from_occupancy(blocked, 0.1)
+    start, goal = (0.25, 0.25), (1.75, 1.05)
+    result = plan(grid, start, goal, PlanSettings(seed=1, inflation_radius=0.25))
+    assert result.status == "infeasible" and not result.feasible and result.violations
+    assert "narrower than the robot" in result.message
+    assert len(result.attempts) == 1
+    door = [
+        v for v in result.violations if abs(float(np.interp(v[0], result.t, result.y)) - 0.65) < 0.4
+    ]
+    assert door  # it collides at the door
+    fits = plan(grid, start, goal, PlanSettings(seed=1, inflation_radius=0.05))
+    assert fits.feasible and fits.min_clearance >= 0.05
 
 
 def test_no_grid_path_is_a_clear_error() -> None:
@@ -174,10 +259,16 @@ def test_inflation_is_honoured(paper_map: GridMap) -> None:
     assert inflated.points_feasible(np.stack([result.x, result.y], axis=-1)).all()
 
 
-def test_max_curvature_limit_is_reported(paper_map: GridMap) -> None:
+def test_max_curvature_limit_is_honoured_or_reported(paper_map: GridMap) -> None:
     start, goal = CASES["I"]
-    result = plan(paper_map, start, goal, PlanSettings(seed=1, max_curvature=1e-4, max_attempts=1))
-    assert not result.within_curvature_limit and result.status == "infeasible"
+    free = plan(paper_map, start, goal, PlanSettings(seed=1, method="bezier"))
+    limit = 1.5 * free.max_curvature
+    kept = plan(paper_map, start, goal, PlanSettings(seed=2, method="bezier", max_curvature=limit))
+    assert kept.feasible and kept.within_curvature_limit and kept.max_curvature <= limit
+    impossible = PlanSettings(seed=1, method="bezier", max_curvature=1e-4, max_attempts=1)
+    result = plan(paper_map, start, goal, impossible)
+    assert result.status == "infeasible"
+    assert not (result.feasible and result.within_curvature_limit)
 
 
 def test_cubic_segments_method_reports_joint_jumps(paper_map: GridMap) -> None:

@@ -1,0 +1,248 @@
+"""Plans on real robot maps and random grids, every path re-checked independently.
+
+Maps: Nav2's map_server maps in ../shared/maps (tb3_sandbox 384 x 384, the planner benchmark
+fields 100by100_10 and 100by100_15, 2000 x 2000, all 0.05 m cells), and random 16 x 16 maps
+with 20 % of their cells blocked in the paper's units (10-unit cells). Start/goal pairs are
+drawn as Nav2's planner benchmark draws them (its ``metrics.py``, ../shared/maps/README.md):
+``random.seed(33)``, a random cell at least 100 cells from the border whose costmap cost is
+below 210, a second one the same way more than 3 m from the first, kept when both lie in one
+connected region of the map inflated by the robot radius. The costmap cost is Nav2's
+inflation law, ``252 exp(-3 (d - r))`` at distance ``d`` beyond the robot radius ``r``
+(cost_scaling_factor 3.0, Nav2's default), so cost < 210 means ``d > r + 0.061 m``.
+
+Every result is written as the API's plan-result JSON and checked by
+``../shared/tools/check_path.py MAP.yaml RESULT.json --radius R`` (a dense re-check against
+the raw map that does not use this project's code). "Truly feasible" means the planner says
+feasible and the check agrees; a "false claim" is a feasible verdict the check rejects.
+
+Run: python bench/real_maps.py [--pairs 20] [--random-maps 50] [--methods auto,bezier,composite]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import random
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+from scipy import ndimage
+
+from planner_core.grid_map import GridMap
+from planner_core.planner import PlanSettings, plan
+from planner_core.schema import PlanRequest, plan_result_json
+
+SHARED = Path(__file__).resolve().parents[2] / "shared"
+REAL_MAPS = ("tb3_sandbox", "100by100_10", "100by100_15")
+
+
+@dataclass
+class Pair:
+    name: str
+    yaml: Path
+    start: tuple[float, float]
+    goal: tuple[float, float]
+    radius: float
+
+
+def load(yaml: Path) -> GridMap:
+    text = yaml.read_text()
+    image = next(line.split(":", 1)[1].strip() for line in text.splitlines() if "image" in line)
+    return GridMap.from_map_server(text, (yaml.parent / image).read_bytes())
+
+
+def nav2_pairs(grid: GridMap, count: int, radius: float, rng: random.Random) -> list[tuple]:
+    """Start/goal pairs drawn the way Nav2's planner benchmark does (module docstring)."""
+    size = grid.cell_size
+    distance = ndimage.distance_transform_edt(~grid.blocked) * size
+    candidate = distance > radius + math.log(252 / 210) / 3.0
+    buffer = 100
+    candidate[:buffer], candidate[-buffer:] = False, False
+    candidate[:, :buffer], candidate[:, -buffer:] = False, False
+    cells = np.flatnonzero(candidate.reshape(-1))
+    labels, _ = ndimage.label(~grid.inflate(radius).blocked, structure=np.ones((3, 3)))
+    flat = labels.reshape(-1)
+    pairs: list[tuple] = []
+    while len(pairs) < count:
+        first = cells[rng.randrange(cells.size)]
+        second = cells[rng.randrange(cells.size)]
+        a, b = grid.cell_center(int(first)), grid.cell_center(int(second))
+        if math.dist(a, b) <= 3.0 or flat[first] == 0 or flat[first] != flat[second]:
+            continue
+        pairs.append((a, b))
+    return pairs
+
+
+def random_maps(count: int, pairs: int, rng: random.Random, folder: Path) -> list[Pair]:
+    """16 x 16 maps with 20 % of the cells blocked (10-unit cells), as map_server files."""
+    result = []
+    for index in range(count):
+        blocked = np.zeros(256, dtype=bool)
+        blocked[rng.sample(range(256), 51)] = True
+        grid = GridMap(blocked.reshape(16, 16), 10.0)
+        labels, _ = ndimage.label(~grid.blocked)
+        free = np.flatnonzero(~blocked)
+        yaml = folder / f"random_{index}.yaml"
+        pgm = folder / f"random_{index}.pgm"
+        pixels = np.where(grid.blocked[::-1], 0, 254).astype(np.uint8)
+        pgm.write_bytes(b"P5\n16 16\n255\n" + pixels.tobytes())
+        yaml.write_text(
+            f"image: {pgm.name}\nresolution: 10.0\norigin: [0.0, 0.0, 0.0]\nnegate: 0\n"
+            "occupied_thresh: 0.65\nfree_thresh: 0.196\n"
+        )
+        drawn = 0
+        while drawn < pairs:
+            a, b = rng.sample(list(free), 2)
+            pa, pb = grid.cell_center(int(a)), grid.cell_center(int(b))
+            if labels.reshape(-1)[a] != labels.reshape(-1)[b] or math.dist(pa, pb) <= 30.0:
+                continue
+            result.append(Pair(f"random16/{index}", yaml, pa, pb, 0.0))
+            drawn += 1
+    return result
+
+
+def check(yaml: Path, result_json: Path, radius: float) -> dict:
+    tool = SHARED / "tools" / "check_path.py"
+    run = subprocess.run(
+        [sys.executable, str(tool), str(yaml), str(result_json), "--radius", str(radius)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    return json.loads(run.stdout)
+
+
+def summarise(rows: list[dict]) -> dict:
+    times = sorted(r["time"] for r in rows)
+    true = sum(r["claims"] and r["ok"] for r in rows)
+    false = sum(r["claims"] and not r["ok"] for r in rows)
+    feasible = [r for r in rows if r["claims"] and r["ok"]] or rows
+
+    def median(key: str) -> float:
+        return statistics.median(r[key] for r in feasible)
+
+    return {
+        "n": len(rows),
+        "true": true,
+        "false": false,
+        "median_s": statistics.median(times),
+        "p95_s": times[min(len(times) - 1, math.ceil(0.95 * len(times)) - 1)],
+        "length_ratio": median("ratio"),
+        "kappa": median("kappa"),
+        "dkappa_ds": median("dkappa_ds"),
+        "jump_kappa": max(r["jump_kappa"] for r in rows),
+        "jump_dkappa": max(r["jump_dkappa"] for r in rows),
+        "composite": sum(r["method"] == "composite" for r in rows),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--maps", default=",".join(REAL_MAPS))
+    parser.add_argument("--pairs", type=int, default=20)
+    parser.add_argument("--random-maps", type=int, default=50)
+    parser.add_argument("--random-pairs", type=int, default=2)
+    parser.add_argument("--methods", default="auto,bezier,composite")
+    parser.add_argument("--radius", type=float, default=0.22)
+    parser.add_argument("--seed", type=int, default=1, help="planner seed of every plan")
+    parser.add_argument("--json", default="", help="write every row here")
+    args = parser.parse_args()
+    rng = random.Random(33)
+    folder = Path(tempfile.mkdtemp(prefix="real-maps-"))
+    sets: dict[str, list[Pair]] = {}
+    grids: dict[Path, GridMap] = {}
+    for name in [m for m in args.maps.split(",") if m]:
+        yaml = SHARED / "maps" / f"{name}.yaml"
+        grids[yaml] = load(yaml)
+        drawn = nav2_pairs(grids[yaml], args.pairs, args.radius, rng)
+        sets[name] = [Pair(name, yaml, a, b, args.radius) for a, b in drawn]
+    if args.random_maps:
+        sets["random 16x16"] = random_maps(args.random_maps, args.random_pairs, rng, folder)
+        for pair in sets["random 16x16"]:
+            grids.setdefault(pair.yaml, load(pair.yaml))
+    methods = [m for m in args.methods.split(",") if m]
+    rows: list[dict] = []
+    pool = ThreadPoolExecutor(max_workers=2)
+    pending = []
+    for set_name, pairs in sets.items():
+        for method in methods:
+            for index, pair in enumerate(pairs):
+                grid = grids[pair.yaml]
+                settings = replace(
+                    PlanSettings(seed=args.seed, method=method), inflation_radius=pair.radius
+                )
+                started = time.perf_counter()
+                result = plan(grid, pair.start, pair.goal, settings)
+                elapsed = time.perf_counter() - started
+                request = PlanRequest.model_validate(
+                    {
+                        "map": {"builtin": "paper_fig3"},
+                        "start": {"x": pair.start[0], "y": pair.start[1]},
+                        "goal": {"x": pair.goal[0], "y": pair.goal[1]},
+                    }
+                )
+                path = (
+                    folder / f"{set_name.replace(' ', '_').replace('/', '_')}-{method}-{index}.json"
+                )
+                path.write_text(json.dumps(plan_result_json(result, request)))
+                kappa_jump = result.joint_curvature_jumps
+                dkappa_jump = result.joint_curvature_derivative_jumps
+                row = {
+                    "set": set_name,
+                    "map": pair.name,
+                    "method_requested": method,
+                    "method": result.method,
+                    "start": pair.start,
+                    "goal": pair.goal,
+                    "claims": result.feasible,
+                    "time": elapsed,
+                    "ratio": result.cost["length"] / max(result.grid_length, 1e-12),
+                    "kappa": result.max_curvature,
+                    "dkappa_ds": float(np.nanmax(np.abs(result.curvature_derivative_ds))),
+                    "jump_kappa": 0.0
+                    if kappa_jump is None or not kappa_jump.size
+                    else float(kappa_jump.max()),
+                    "jump_dkappa": 0.0
+                    if dkappa_jump is None or not dkappa_jump.size
+                    else float(dkappa_jump.max()),
+                    "attempts": len(result.attempts),
+                    "message": result.message,
+                }
+                rows.append(row)
+                pending.append((row, pool.submit(check, pair.yaml, path, pair.radius)))
+    for row, future in pending:
+        verdict = future.result()
+        row["ok"] = bool(verdict["ok"])
+        row["check"] = verdict
+    print(f"seed {args.seed}, robot radius {args.radius} m on the real maps, 0 on the random ones")
+    print(
+        "| map set | method | truly feasible | false claims | median plan | p95 plan "
+        "| length / grid path | max abs kappa | max abs dkappa/ds | max joint jump kappa, dkappa/ds "
+        "| composite used |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    for set_name in sets:
+        for method in methods:
+            s = summarise(
+                [r for r in rows if r["set"] == set_name and r["method_requested"] == method]
+            )
+            print(
+                f"| {set_name} | {method} | {s['true']}/{s['n']} = {100 * s['true'] / s['n']:.0f} % "
+                f"| {s['false']} | {s['median_s']:.3f} s | {s['p95_s']:.3f} s "
+                f"| {s['length_ratio']:.3f} | {s['kappa']:.3g} | {s['dkappa_ds']:.3g} "
+                f"| {s['jump_kappa']:.1e}, {s['jump_dkappa']:.1e} | {s['composite']}/{s['n']} |"
+            )
+    if args.json:
+        Path(args.json).write_text(json.dumps(rows, indent=1, default=float))
+
+
+if __name__ == "__main__":
+    main()

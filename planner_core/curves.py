@@ -1,0 +1,356 @@
+"""Curve encodings: how a particle's position becomes a path, one object per curve family.
+
+Every encoding maps a particle (the free "inner" points, 2 coordinates each) to ``K`` control
+points ``[start, inner..., goal]``, and the path is linear in those: ``basis(t, order) @ Q``
+gives the position (order 0) or a derivative with respect to the global parameter
+``t in [0, 1]``, and ``piece_matrix() @ Q`` gives the Bezier control points of each of its
+pieces (for the exact verdict and the result). The cost (:mod:`planner_core.cost`) only sees
+a :class:`SampledCurve`, so all encodings share one cost, one swarm loop and one verdict.
+
+* :class:`BezierCurve` is the paper's method: one Bezier curve of degree ``K - 1`` (Eqs. 1-5).
+* :class:`CubicSegments` is the paper's comparison method [26]: cubic corner pieces through
+  way points (G1 joints, see :mod:`planner_core.cubic_segments`).
+* :class:`CompositeCurve` is a clamped quintic B-spline (:mod:`planner_core.bspline`): a chain
+  of degree-5 Bezier pieces with C4 joints, so position, tangent, curvature and
+  ``d kappa / ds`` are continuous by construction.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.interpolate import BSpline
+
+from planner_core.bezier import BezierBasis, bernstein, curvature, curvature_derivative
+from planner_core.bspline import (
+    basis_matrix,
+    bezier_piece_matrix,
+    clamped_knots,
+    control_parameters,
+)
+from planner_core.cubic_segments import segment_control_points
+
+__all__ = [
+    "BezierCurve",
+    "CompositeCurve",
+    "CubicSegments",
+    "CurveProfile",
+    "Encoding",
+    "SampledCurve",
+    "bezier_basis",
+    "joint_jumps",
+]
+
+FloatArray = NDArray[np.float64]
+
+_GAUSS_NODES, _GAUSS_WEIGHTS = np.polynomial.legendre.leggauss(8)
+COMPOSITE_DEGREE = 5
+
+
+@dataclass(frozen=True)
+class SampledCurve:
+    """A curve family at fixed parameters: ``matrix @ Q`` stacks ``P, P', P'', P'''``.
+
+    ``matrix`` has shape ``(4 M, K)``, rows ``k M .. (k + 1) M`` giving the k-th derivative
+    with respect to ``t`` at the ``M`` parameters ``t``; ``weights`` are quadrature weights of
+    ``integral dt`` over those parameters (trapezoid rule, piece by piece).
+    """
+
+    t: FloatArray
+    matrix: FloatArray
+    weights: FloatArray
+
+    @property
+    def samples(self) -> int:
+        return int(self.t.size)
+
+
+@dataclass(frozen=True)
+class CurveProfile:
+    """A curve sampled for the result: positions and the profiles along ``t``."""
+
+    t: FloatArray
+    points: FloatArray
+    s: FloatArray
+    heading: FloatArray
+    curvature: FloatArray
+    curvature_derivative: FloatArray
+    curvature_derivative_ds: FloatArray
+
+
+def bezier_basis(degree: int, t: ArrayLike, order: int) -> FloatArray:
+    """``(len(t), degree + 1)``: the ``order``-th derivative rows of a Bezier curve (Eqs. 3-4)."""
+    values = np.asarray(t, dtype=np.float64).reshape(-1)
+    if order > degree:
+        return np.zeros((values.size, degree + 1))
+    difference = np.diff(np.eye(degree + 1), n=order, axis=0)
+    return math.perm(degree, order) * bernstein(degree - order, values) @ difference
+
+
+def _trapezoid(count: int, span: float = 1.0) -> FloatArray:
+    step = span / (count - 1)
+    weights = np.full(count, step)
+    weights[[0, -1]] = 0.5 * step
+    return weights
+
+
+class Encoding:
+    """A curve family over ``K`` control points; the inner ``K - 2`` are the particle.
+
+    Subclasses give the basis in the global parameter, the Bezier pieces and their parameter
+    breaks. ``bounds`` are the optimiser's box for the particle, ``(2 (K - 2), 2)``.
+    """
+
+    method: str = ""
+
+    def __init__(self, start: ArrayLike, goal: ArrayLike, inner: int, bounds: FloatArray) -> None:
+        self.start = np.asarray(start, dtype=np.float64)
+        self.goal = np.asarray(goal, dtype=np.float64)
+        self.inner = int(inner)
+        self.bounds = np.asarray(bounds, dtype=np.float64)
+        self._sampled: dict[int, SampledCurve] = {}
+
+    @property
+    def dimension(self) -> int:
+        """Free parameters of the particle."""
+        return 2 * self.inner
+
+    @property
+    def count(self) -> int:
+        """``K``, the control points including the fixed start and goal."""
+        return self.inner + 2
+
+    def control_points(self, positions: ArrayLike) -> FloatArray:
+        """``(..., K, 2)`` control points of particles ``(..., 2 (K - 2))``."""
+        flat = np.asarray(positions, dtype=np.float64)
+        inner = flat.reshape(*flat.shape[:-1], self.inner, 2)
+        batch = inner.shape[:-2]
+        first = np.broadcast_to(self.start, (*batch, 1, 2))
+        last = np.broadcast_to(self.goal, (*batch, 1, 2))
+        return np.concatenate([first, inner, last], axis=-2)
+
+    def positions(self, control_points: ArrayLike) -> FloatArray:
+        """The particle of given control points (the inverse of :meth:`control_points`)."""
+        points = np.asarray(control_points, dtype=np.float64)
+        return points[..., 1:-1, :].reshape(*points.shape[:-2], self.dimension)
+
+    def basis(self, t: ArrayLike, order: int) -> FloatArray:
+        """``(len(t), K)``: ``basis(t, k) @ Q`` is ``d^k P / dt^k`` at ``t``."""
+        raise NotImplementedError
+
+    def piece_matrix(self) -> FloatArray:
+        """``(P, n + 1, K)``: ``piece_matrix() @ Q`` are the Bezier pieces' control points."""
+        raise NotImplementedError
+
+    @property
+    def breaks(self) -> FloatArray:
+        """``(P + 1,)`` global parameters where the pieces start and end."""
+        raise NotImplementedError
+
+    def sample_parameters(self, samples: int) -> tuple[FloatArray, FloatArray]:
+        """``samples`` parameters for the cost and their quadrature weights (uniform in t)."""
+        return np.linspace(0.0, 1.0, samples), _trapezoid(samples)
+
+    def sampled(self, samples: int) -> SampledCurve:
+        """The :class:`SampledCurve` at ``samples`` parameters (built once per count)."""
+        curve = self._sampled.get(samples)
+        if curve is None:
+            t, weights = self.sample_parameters(samples)
+            matrix = np.vstack([self.basis(t, order) for order in range(4)])
+            curve = self._sampled[samples] = SampledCurve(t, np.ascontiguousarray(matrix), weights)
+        return curve
+
+    def pieces(self, control_points: ArrayLike) -> FloatArray:
+        """``(P, n + 1, 2)`` Bezier pieces of one curve."""
+        return np.asarray(self.piece_matrix() @ np.asarray(control_points, dtype=np.float64))
+
+    def evaluate(self, control_points: FloatArray, t: ArrayLike, order: int) -> FloatArray:
+        """``d^order P / dt^order`` of one curve at ``t``: ``(len(t), 2)``."""
+        return np.asarray(self.basis(t, order) @ control_points)
+
+    def derivatives(self, control_points: FloatArray, samples: int) -> tuple[FloatArray, ...]:
+        """Parameters, position and three derivatives of one curve at ``samples`` parameters."""
+        curve = self.sampled(samples)
+        stacked = (curve.matrix @ control_points).reshape(4, curve.samples, 2)
+        return (curve.t, *stacked)
+
+    def profile(self, control_points: ArrayLike, samples: int) -> CurveProfile:
+        """The curve at ``samples`` parameters with its arc length, heading and curvatures."""
+        points = np.asarray(control_points, dtype=np.float64)
+        t, position, first, second, third = self.derivatives(points, samples)
+        speed = np.hypot(first[:, 0], first[:, 1])
+        kappa_dt = curvature_derivative(first, second, third)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            kappa_ds = kappa_dt / speed
+        return CurveProfile(
+            t=t,
+            points=position,
+            s=self.arc_length(points, t),
+            heading=np.arctan2(first[:, 1], first[:, 0]),
+            curvature=curvature(first, second),
+            curvature_derivative=kappa_dt,
+            curvature_derivative_ds=kappa_ds,
+        )
+
+    def arc_length(self, control_points: FloatArray, t: FloatArray) -> FloatArray:
+        """``s(t)`` at sorted ``t`` starting at 0: 8-point Gauss-Legendre on every interval."""
+        left, right = t[:-1], t[1:]
+        half = 0.5 * (right - left)
+        nodes = (0.5 * (left + right))[:, None] + half[:, None] * _GAUSS_NODES[None, :]
+        velocity = self.evaluate(control_points, nodes.reshape(-1), 1)
+        speed = np.hypot(velocity[:, 0], velocity[:, 1]).reshape(nodes.shape)
+        pieces = (speed * _GAUSS_WEIGHTS).sum(axis=1) * half
+        return np.concatenate([[0.0], np.cumsum(pieces)])
+
+
+class BezierCurve(Encoding):
+    """One Bezier curve of degree ``K - 1`` through fixed start and goal (paper Eqs. 1-5)."""
+
+    method = "bezier"
+
+    @property
+    def degree(self) -> int:
+        return self.count - 1
+
+    def basis(self, t: ArrayLike, order: int) -> FloatArray:
+        return bezier_basis(self.degree, t, order)
+
+    def sampled(self, samples: int) -> SampledCurve:
+        curve = self._sampled.get(samples)
+        if curve is None:
+            basis = BezierBasis.get(self.degree, samples)
+            curve = self._sampled[samples] = SampledCurve(
+                basis.t, basis.matrix, _trapezoid(samples)
+            )
+        return curve
+
+    def piece_matrix(self) -> FloatArray:
+        return np.eye(self.count)[None]
+
+    @property
+    def breaks(self) -> FloatArray:
+        return np.array([0.0, 1.0])
+
+
+class CubicSegments(Encoding):
+    """Cubic corner pieces through way points (the paper's [26]); each an equal share of t.
+
+    The control points are the polyline's vertices ``[start, W_1 .. W_m, goal]``; the
+    ``m + 2`` cubic pieces of :func:`~planner_core.cubic_segments.segment_control_points` are a
+    linear map of them. Piece ``j`` covers ``t in [j / P, (j + 1) / P]``, so derivatives in
+    ``t`` are ``P^k`` times those in the piece's own parameter. The cost samples every piece
+    at ``samples`` points of its own, as the paper scores each segment.
+    """
+
+    method = "cubic_segments"
+
+    @cached_property
+    def _pieces(self) -> FloatArray:
+        unit = np.eye(self.count)[:, :, None] * np.ones(2)
+        pieces = segment_control_points(unit[:, :1], unit[:, -1:], unit[:, 1:-1])
+        return np.ascontiguousarray(np.moveaxis(pieces[..., 0], 0, -1))
+
+    def piece_matrix(self) -> FloatArray:
+        return self._pieces
+
+    @property
+    def piece_count(self) -> int:
+        return self.count
+
+    @property
+    def breaks(self) -> FloatArray:
+        return np.linspace(0.0, 1.0, self.piece_count + 1)
+
+    def basis(self, t: ArrayLike, order: int) -> FloatArray:
+        count = self.piece_count
+        values = np.asarray(t, dtype=np.float64).reshape(-1)
+        piece = np.minimum(np.floor(values * count), count - 1).astype(np.int64)
+        local = values * count - piece
+        cubic = bezier_basis(3, local, order)
+        return np.asarray(np.einsum("mi,mik->mk", cubic, self._pieces[piece])) * count**order
+
+    def sample_parameters(self, samples: int) -> tuple[FloatArray, FloatArray]:
+        count = self.piece_count
+        local = np.linspace(0.0, 1.0, samples)
+        t = (np.arange(count)[:, None] + local[None, :]) / count
+        weights = np.tile(_trapezoid(samples, 1.0 / count), count)
+        return t.reshape(-1), weights
+
+    def sampled(self, samples: int) -> SampledCurve:
+        curve = self._sampled.get(samples)
+        if curve is None:
+            count = self.piece_count
+            t, weights = self.sample_parameters(samples)
+            basis = BezierBasis.get(3, samples).matrix.reshape(4, samples, 4)
+            scale = (count ** np.arange(4.0))[:, None, None, None]
+            rows = scale * np.einsum("omi,pik->opmk", basis, self._pieces)
+            matrix = rows.reshape(4 * count * samples, self.count)
+            curve = self._sampled[samples] = SampledCurve(t, matrix, weights)
+        return curve
+
+
+class CompositeCurve(Encoding):
+    """A clamped quintic B-spline (C4): a chain of degree-5 Bezier pieces, one per knot span.
+
+    ``knots`` are fixed for the encoding (from its seed control polygon, de Boor's averaging),
+    so the particle moves only the inner control points.
+    """
+
+    method = "composite"
+
+    def __init__(
+        self,
+        start: ArrayLike,
+        goal: ArrayLike,
+        inner: int,
+        bounds: FloatArray,
+        knots: ArrayLike,
+    ) -> None:
+        super().__init__(start, goal, inner, bounds)
+        self.knots = np.asarray(knots, dtype=np.float64)
+        if self.knots.size != self.count + COMPOSITE_DEGREE + 1:
+            raise ValueError("knot vector does not match the control points")
+
+    @classmethod
+    def through(cls, polygon: FloatArray, bounds: FloatArray) -> CompositeCurve:
+        """The encoding whose knots follow a control polygon ``(K, 2)`` (ends fixed)."""
+        knots = clamped_knots(control_parameters(polygon), COMPOSITE_DEGREE)
+        return cls(polygon[0], polygon[-1], len(polygon) - 2, bounds, knots)
+
+    def basis(self, t: ArrayLike, order: int) -> FloatArray:
+        return basis_matrix(self.knots, COMPOSITE_DEGREE, t, order)
+
+    def evaluate(self, control_points: FloatArray, t: ArrayLike, order: int) -> FloatArray:
+        spline = BSpline(self.knots, control_points, COMPOSITE_DEGREE)
+        return np.asarray(spline(np.clip(np.asarray(t, dtype=np.float64), 0.0, 1.0), nu=order))
+
+    def derivatives(self, control_points: FloatArray, samples: int) -> tuple[FloatArray, ...]:
+        t = np.linspace(0.0, 1.0, samples)
+        return (t, *(self.evaluate(control_points, t, order) for order in range(4)))
+
+    @cached_property
+    def _pieces(self) -> FloatArray:
+        return bezier_piece_matrix(self.knots, COMPOSITE_DEGREE)
+
+    def piece_matrix(self) -> FloatArray:
+        return self._pieces
+
+    @property
+    def breaks(self) -> FloatArray:
+        return np.unique(self.knots)
+
+
+def joint_jumps(pieces: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """``|kappa|`` and ``|d kappa / ds|`` jumps at the ``P - 1`` joints of Bezier pieces."""
+    points = np.asarray(pieces, dtype=np.float64)
+    degree = points.shape[-2] - 1
+    ends = np.array([0.0, 1.0])
+    first, second, third = (bezier_basis(degree, ends, order) @ points for order in (1, 2, 3))
+    kappa = curvature(first, second)
+    speed = np.hypot(first[..., 0], first[..., 1])
+    kappa_ds = curvature_derivative(first, second, third) / speed
+    return np.abs(kappa[:-1, 1] - kappa[1:, 0]), np.abs(kappa_ds[:-1, 1] - kappa_ds[1:, 0])

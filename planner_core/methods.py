@@ -1,0 +1,396 @@
+"""The curve methods of a plan: which encoding each attempt uses, and how its swarm is seeded.
+
+One object per method (``METHODS``), chosen by name; :func:`planner_core.planner.plan` runs
+the same attempt loop for all of them.
+
+* ``bezier`` (the paper's method): one Bezier curve of ``control_points`` points, more at
+  each restart (``degree_step``); half of the swarm is seeded along the grid route.
+* ``cubic_segments`` (the paper's comparison [26]): ``waypoints`` way points, one more at
+  each restart, seeded along the grid route.
+* ``composite``: a clamped quintic B-spline whose control polygon follows the taut grid route.
+  Every corner of the route gets five control points, ``V - 2h d_in, V - h d_in, V,
+  V + h d_out, V + 2h d_out``, where ``h`` is as large as the corner's room allows: a uniform
+  quintic B-spline cuts such a corner by ``28/60 h sin(theta / 2)`` (theta the turn), which is
+  kept below the corner's clearance. Long legs get evenly spaced collinear points (so the
+  curve is straight there). The seed is checked exactly and the corners it collides at are
+  tightened (``h`` halved) until it is feasible; restarts tighten the corners where the
+  optimised curve collided. The swarm moves each control point within its own box.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from planner_core.bezier import bernstein, evaluate
+from planner_core.bspline import clamped_knots, control_parameters
+from planner_core.curves import (
+    COMPOSITE_DEGREE,
+    BezierCurve,
+    CompositeCurve,
+    CubicSegments,
+    Encoding,
+)
+from planner_core.feasibility import CurveCheck, check_pieces, point_clearances
+from planner_core.grid_map import GridMap
+from planner_core.grid_search import Route, spread_along
+
+__all__ = ["COMPOSITE_SAMPLES_CAP", "METHODS", "Attempt", "AttemptContext", "CurveMethod"]
+
+FloatArray = NDArray[np.float64]
+
+CORNER_CUT = 28.0 / 60.0
+CORNER_SAFETY = 0.8
+SEED_REPAIRS = 8
+LEG_SPACING_CELLS = 24
+MIN_SPACING_CELLS = 0.5
+MAX_SPACING_CELLS = 8.0
+GRADING = 0.5
+SHARP_TURN = math.radians(25.0)
+BOX_CELLS = 4.0
+COMPOSITE_SAMPLES_CAP = 2048
+
+
+@dataclass
+class AttemptContext:
+    """What every attempt of a plan shares: the planning grid, the route and the settings."""
+
+    grid: GridMap
+    start: FloatArray
+    goal: FloatArray
+    route: Route
+    control_points: int
+    waypoints: int
+    degree_step: int
+    max_control_points: int
+    max_pieces: int
+    bounds_margin: float | None
+    warm_start: FloatArray | None
+    tolerance: float
+    notes: list[str] = field(default_factory=list)
+
+
+class CurveMethod(Protocol):
+    """What the attempt loop asks of a method."""
+
+    name: str
+    default_algorithm: str
+
+    def encoding(
+        self, context: AttemptContext, attempt: int, previous: Attempt | None
+    ) -> Encoding: ...
+
+    def seeds(
+        self,
+        encoding: Encoding,
+        context: AttemptContext,
+        rng: np.random.Generator,
+        swarm_size: int,
+        grid_fraction: float,
+        grid_noise: float,
+    ) -> FloatArray | None: ...
+
+    def search_samples(self, encoding: Encoding, context: AttemptContext) -> int: ...
+
+
+@dataclass(frozen=True)
+class Attempt:
+    """The outcome of one attempt, as the next attempt's encoding may use it."""
+
+    encoding: Encoding
+    positions: FloatArray
+    check: CurveCheck
+
+
+def _map_bounds(context: AttemptContext, inner: int) -> FloatArray:
+    """The map's extent plus ``bounds_margin`` (a quarter of its larger side by default)."""
+    x_min, x_max, y_min, y_max = context.grid.extent
+    margin = context.bounds_margin
+    if margin is None:
+        margin = 0.25 * max(x_max - x_min, y_max - y_min)
+    lower = np.tile([x_min - margin, y_min - margin], inner)
+    upper = np.tile([x_max + margin, y_max + margin], inner)
+    return np.stack([lower, upper], axis=1)
+
+
+def _fit_inner_points(
+    target: FloatArray, t: FloatArray, start: FloatArray, goal: FloatArray, count: int
+) -> FloatArray:
+    """Least-squares inner control points (``count`` of them) of a Bezier curve through
+    ``target`` (``target[i]`` wanted at ``t[i]``; the ends fixed)."""
+    basis = bernstein(count + 1, t)
+    rhs = target - np.outer(basis[:, 0], start) - np.outer(basis[:, -1], goal)
+    inner, *_ = np.linalg.lstsq(basis[:, 1:-1], rhs, rcond=None)
+    return np.asarray(inner, dtype=np.float64)
+
+
+def _polyline_samples(polyline: FloatArray, count: int = 200) -> tuple[FloatArray, FloatArray]:
+    """``count`` points evenly spaced by arc length along a polyline, with their fractions."""
+    t = np.linspace(0.0, 1.0, count)
+    legs = np.linalg.norm(np.diff(polyline, axis=0), axis=1)
+    cumulative = np.concatenate([[0.0], np.cumsum(legs)]) / max(legs.sum(), 1e-300)
+    points = np.stack(
+        [np.interp(t, cumulative, polyline[:, 0]), np.interp(t, cumulative, polyline[:, 1])],
+        axis=-1,
+    )
+    return points, t
+
+
+def _warm_target(
+    curve: FloatArray, start: FloatArray, goal: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Samples of a warm-start curve with its ends moved to the new start and goal."""
+    t = np.linspace(0.0, 1.0, 200)
+    target = evaluate(curve, t)
+    target = target + (1 - t)[:, None] * (start - curve[0]) + t[:, None] * (goal - curve[-1])
+    return target, t
+
+
+def _noisy_copies(
+    centre: FloatArray, count: int, scale: FloatArray | float, rng: np.random.Generator
+) -> FloatArray:
+    """``count`` particles around ``centre``: the first exactly at it, the rest with noise."""
+    noise = rng.normal(0.0, 1.0, (count, centre.size)) * scale
+    noise[0] = 0.0
+    return centre[None, :] + noise
+
+
+class _WayPointMethod:
+    """Shared seeding of the two methods whose particles are free points in the map."""
+
+    default_algorithm = "improved_pso"
+
+    def _inner_guess(self, encoding: Encoding, target: FloatArray, t: FloatArray) -> FloatArray:
+        raise NotImplementedError
+
+    def seeds(
+        self,
+        encoding: Encoding,
+        context: AttemptContext,
+        rng: np.random.Generator,
+        swarm_size: int,
+        grid_fraction: float,
+        grid_noise: float,
+    ) -> FloatArray | None:
+        """Warm-start particles (a quarter of the swarm), then grid-route particles."""
+        seeds: list[FloatArray] = []
+        size = context.grid.cell_size
+        if context.warm_start is not None:
+            target, t = _warm_target(context.warm_start, encoding.start, encoding.goal)
+            guess = self._inner_guess(encoding, target, t).reshape(-1)
+            seeds.append(_noisy_copies(guess, max(1, swarm_size // 4), 0.25 * size, rng))
+        count = min(swarm_size - sum(len(s) for s in seeds), round(grid_fraction * swarm_size))
+        if count > 0:
+            target, t = _polyline_samples(context.route.polyline)
+            guess = self._inner_guess(encoding, target, t).reshape(-1)
+            seeds.append(_noisy_copies(guess, count, grid_noise * size, rng))
+        if not seeds:
+            return None
+        return np.clip(np.concatenate(seeds), encoding.bounds[:, 0], encoding.bounds[:, 1])
+
+
+class BezierMethod(_WayPointMethod):
+    """The paper's single high-degree Bezier curve, with more control points at each restart."""
+
+    name = "bezier"
+
+    def encoding(self, context: AttemptContext, attempt: int, previous: Attempt | None) -> Encoding:
+        points = context.control_points + attempt * context.degree_step
+        inner = min(points, context.max_control_points) - 2
+        return BezierCurve(context.start, context.goal, inner, _map_bounds(context, inner))
+
+    def _inner_guess(self, encoding: Encoding, target: FloatArray, t: FloatArray) -> FloatArray:
+        return _fit_inner_points(target, t, encoding.start, encoding.goal, encoding.inner)
+
+    def search_samples(self, encoding: Encoding, context: AttemptContext) -> int:
+        return 256
+
+
+class SegmentsMethod(_WayPointMethod):
+    """The paper's comparison method: cubic segments through way points, one more each restart."""
+
+    name = "cubic_segments"
+    default_algorithm = "mdpso"
+
+    def encoding(self, context: AttemptContext, attempt: int, previous: Attempt | None) -> Encoding:
+        inner = context.waypoints + attempt
+        return CubicSegments(context.start, context.goal, inner, _map_bounds(context, inner))
+
+    def _inner_guess(self, encoding: Encoding, target: FloatArray, t: FloatArray) -> FloatArray:
+        return spread_along(target, encoding.inner)
+
+    def search_samples(self, encoding: Encoding, context: AttemptContext) -> int:
+        return 256
+
+
+class CompositeEncoding(CompositeCurve):
+    """A composite curve that remembers the route corners its control polygon was graded by.
+
+    ``sizes[i]`` is the control-point spacing ``h`` at route vertex ``i`` (ends included);
+    ``anchor[j]`` is the arc length along the route of control point ``j``.
+    """
+
+    def __init__(
+        self, polygon: FloatArray, bounds: FloatArray, sizes: FloatArray, anchor: FloatArray
+    ) -> None:
+        knots = clamped_knots(control_parameters(polygon), COMPOSITE_DEGREE)
+        super().__init__(polygon[0], polygon[-1], len(polygon) - 2, bounds, knots)
+        self.polygon = polygon
+        self.sizes = sizes
+        self.anchor = anchor
+
+
+class CompositeMethod:
+    """A clamped quintic B-spline along the taut route (see the module docstring)."""
+
+    name = "composite"
+    default_algorithm = "improved_pso"
+
+    def encoding(self, context: AttemptContext, attempt: int, previous: Attempt | None) -> Encoding:
+        if previous is not None and isinstance(previous.encoding, CompositeEncoding):
+            sizes = previous.encoding.sizes
+            if not previous.check.feasible:
+                sizes = _tighten(previous.encoding, previous.check.violations, context)
+        else:
+            sizes = _corner_sizes(context)
+        encoding = _composite(context, sizes)
+        for _ in range(SEED_REPAIRS):
+            check = _check(encoding, encoding.polygon, context)
+            if check.feasible:
+                break
+            tighter = _tighten(encoding, check.violations, context)
+            if np.array_equal(tighter, encoding.sizes):
+                break
+            encoding = _composite(context, tighter)
+        return encoding
+
+    def seeds(
+        self,
+        encoding: Encoding,
+        context: AttemptContext,
+        rng: np.random.Generator,
+        swarm_size: int,
+        grid_fraction: float,
+        grid_noise: float,
+    ) -> FloatArray | None:
+        """The seed polygon exactly, and noisy copies of it (``grid_fraction`` of the swarm)."""
+        assert isinstance(encoding, CompositeEncoding)
+        centre = encoding.positions(encoding.polygon)
+        count = max(1, round(grid_fraction * swarm_size))
+        spread = 0.25 * (encoding.bounds[:, 1] - encoding.bounds[:, 0]) * grid_noise
+        particles = _noisy_copies(centre, count, spread, rng)
+        return np.clip(particles, encoding.bounds[:, 0], encoding.bounds[:, 1])
+
+    def search_samples(self, encoding: Encoding, context: AttemptContext) -> int:
+        """About one sample per 1.5 cells of the route, at least 4 per piece."""
+        length = float(np.linalg.norm(np.diff(context.route.polyline, axis=0), axis=1).sum())
+        per_length = math.ceil(length / (1.5 * context.grid.cell_size))
+        pieces = encoding.count - 5
+        return int(min(COMPOSITE_SAMPLES_CAP, max(4 * pieces, per_length, 64)))
+
+
+def _check(encoding: Encoding, control_points: FloatArray, context: AttemptContext) -> CurveCheck:
+    return check_pieces(
+        context.grid, encoding.pieces(control_points), encoding.breaks, context.tolerance
+    )
+
+
+def _route_arc(context: AttemptContext) -> FloatArray:
+    """Arc length along the route polyline at each of its vertices."""
+    legs = np.linalg.norm(np.diff(context.route.polyline, axis=0), axis=1)
+    return np.concatenate([[0.0], np.cumsum(legs)])
+
+
+def _corner_sizes(context: AttemptContext) -> FloatArray:
+    """The spacing ``h`` at every route vertex: as wide as its room and its turn allow."""
+    vertices = context.route.polyline
+    size = context.grid.cell_size
+    sizes = np.full(len(vertices), MAX_SPACING_CELLS * size)
+    if len(vertices) < 3:
+        return sizes
+    legs = np.diff(vertices, axis=0)
+    directions = legs / np.maximum(np.linalg.norm(legs, axis=1), 1e-300)[:, None]
+    cosine = np.clip((directions[:-1] * directions[1:]).sum(axis=1), -1.0, 1.0)
+    sine = np.maximum(np.sin(0.5 * np.arccos(cosine)), 1e-3)
+    room = point_clearances(context.grid, vertices[1:-1])
+    fit = CORNER_SAFETY * room / (CORNER_CUT * sine)
+    sizes[1:-1] = np.clip(fit, MIN_SPACING_CELLS * size, MAX_SPACING_CELLS * size)
+    return sizes
+
+
+def _tighten(
+    encoding: CompositeEncoding,
+    violations: list[tuple[float, float, int]],
+    context: AttemptContext,
+) -> FloatArray:
+    """Halve ``h`` at the route vertices near the control points of the colliding pieces."""
+    sizes = encoding.sizes.copy()
+    floor = MIN_SPACING_CELLS * context.grid.cell_size
+    arc = _route_arc(context)
+    knots = encoding.knots
+    for t_start, t_end, _ in violations:
+        first = int(
+            np.clip(np.searchsorted(knots, t_start, side="right") - 1, 5, encoding.count - 1)
+        )
+        last = int(np.clip(np.searchsorted(knots, t_end, side="right") - 1, 5, encoding.count - 1))
+        lo = encoding.anchor[max(first - 5, 0)]
+        hi = encoding.anchor[min(last, encoding.count - 1)]
+        near = (arc >= lo - sizes) & (arc <= hi + sizes)
+        sizes[near] = np.maximum(0.5 * sizes[near], floor)
+    return sizes
+
+
+def _composite(context: AttemptContext, sizes: FloatArray) -> CompositeEncoding:
+    """The control polygon graded by the vertex spacings, capped at ``max_pieces`` pieces.
+
+    Control points are placed along the route at arc lengths ``s_0 = 0 < s_1 < ... = L``
+    with the step at ``s`` equal to ``min_i(h_i + GRADING |s - s_i|)`` (at most
+    ``LEG_SPACING_CELLS`` cells), and every vertex that turns by more than ``SHARP_TURN``
+    is a control point itself; too many pieces widen every step.
+    """
+    vertices = context.route.polyline
+    size = context.grid.cell_size
+    arc = _route_arc(context)
+    length = float(arc[-1])
+    legs = np.diff(vertices, axis=0)
+    directions = legs / np.maximum(np.linalg.norm(legs, axis=1), 1e-300)[:, None]
+    cosine = np.clip((directions[:-1] * directions[1:]).sum(axis=1), -1.0, 1.0)
+    sharp = arc[1:-1][np.arccos(cosine) > SHARP_TURN]
+    stretch = 1.0
+    while True:
+        longest = LEG_SPACING_CELLS * size * stretch
+        stations = [0.0]
+        while stations[-1] < length:
+            here = stations[-1]
+            step = min(longest, float(np.min(stretch * sizes + GRADING * np.abs(arc - here))))
+            target = here + step
+            upcoming = sharp[(sharp > here + 1e-9) & (sharp < target + 0.5 * step)]
+            if upcoming.size:
+                target = float(upcoming[0])
+            if length - target < 0.4 * step:
+                target = length
+            stations.append(min(target, length))
+        if len(stations) - 5 <= context.max_pieces or stretch > 64:
+            break
+        stretch *= 1.5
+    anchor = np.array(stations)
+    if anchor.size < 6:
+        anchor = np.linspace(0.0, length, 6)
+    polygon = np.stack(
+        [np.interp(anchor, arc, vertices[:, 0]), np.interp(anchor, arc, vertices[:, 1])], axis=-1
+    )
+    polygon[0], polygon[-1] = context.start, context.goal
+    room = point_clearances(context.grid, polygon[1:-1])
+    half_box = np.repeat(np.clip(room, size, BOX_CELLS * size), 2)
+    centre = polygon[1:-1].reshape(-1)
+    bounds = np.stack([centre - half_box, centre + half_box], axis=1)
+    return CompositeEncoding(polygon, bounds, sizes, anchor)
+
+
+METHODS: dict[str, CurveMethod] = {
+    method.name: method for method in (BezierMethod(), SegmentsMethod(), CompositeMethod())
+}
