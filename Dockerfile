@@ -3,14 +3,14 @@
 ARG BASE=python:3.11-slim
 
 FROM ${BASE} AS build
-# Optional extras to install ("dask" makes the image usable as a scheduler and worker too).
+# Extras beside "service" ("dask" makes the image usable as a scheduler and worker too).
 ARG EXTRAS=dask
 WORKDIR /src
 RUN python3 -m venv /opt/venv
 COPY pyproject.toml README.md ./
 COPY planner_core ./planner_core
 COPY service ./service
-RUN /opt/venv/bin/pip install --no-cache-dir --disable-pip-version-check --no-compile ".[${EXTRAS}]"
+RUN /opt/venv/bin/pip install --no-cache-dir --disable-pip-version-check --no-compile ".[service,${EXTRAS}]"
 
 FROM ${BASE}
 ENV PATH=/opt/venv/bin:$PATH \

@@ -1,0 +1,128 @@
+"""Figures of plans and benchmark runs (optional: matplotlib, ``pip install 'pathplan[plot]'``).
+
+matplotlib is imported inside the functions, so importing this module costs nothing. The plan
+figure follows the paper: the map, the control polygon and the curve (Figs. 9-12), and the
+curvature and its derivative along the path (Figs. 13-16); the benchmark figure is Figs. 5-8.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from planner_core.benchmarks import FUNCTIONS
+from planner_core.grid_map import GridMap
+from planner_core.optimize import ALGORITHMS
+from planner_core.planner import PlanResult
+from planner_core.suite import CellResult
+
+COLOURS = ("tab:red", "tab:blue", "tab:green", "tab:orange")
+
+
+def plot_plans(
+    grid: GridMap,
+    results: Sequence[PlanResult],
+    labels: Sequence[str],
+    path: str | Path,
+    title: str = "",
+) -> None:
+    """Map, control polygons and curves on the left; curvature profiles on the right.
+
+    The map is drawn as one image (fast on a 2000 x 2000 map); a curve's collisions
+    (``violations``) are shaded in grey. The file type follows the suffix of
+    ``path`` (PNG or SVG).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import ListedColormap
+
+    figure = plt.figure(figsize=(12, 5.6))
+    layout = figure.add_gridspec(2, 2, width_ratios=[1.1, 1])
+    world = figure.add_subplot(layout[:, 0])
+    kappa_axis = figure.add_subplot(layout[0, 1])
+    dkappa_axis = figure.add_subplot(layout[1, 1], sharex=kappa_axis)
+    x0, x1, y0, y1 = grid.extent
+    world.imshow(
+        grid.blocked.astype(np.uint8),
+        cmap=ListedColormap(["white", "0.15"]),
+        vmin=0,
+        vmax=1,
+        origin="lower",
+        extent=(x0, x1, y0, y1),
+        interpolation="nearest",
+    )
+    for index, (result, label) in enumerate(zip(results, labels, strict=True)):
+        colour = COLOURS[index % len(COLOURS)]
+        polygon = result.control_points
+        marker = "o-" if result.segments is None else "s--"
+        world.plot(polygon[:, 0], polygon[:, 1], marker, color=colour, alpha=0.45, lw=1, mfc="none")
+        verdict = "feasible" if result.feasible else "INFEASIBLE"
+        world.plot(result.x, result.y, color=colour, lw=2.2, label=f"{label} ({verdict})")
+        if result.violations:
+            inside = np.zeros(result.t.shape, dtype=bool)
+            for t_start, t_end, _cell in result.violations:
+                inside |= (result.t >= t_start) & (result.t <= t_end)
+            world.plot(
+                np.where(inside, result.x, np.nan),
+                np.where(inside, result.y, np.nan),
+                color="black",
+                lw=6,
+                alpha=0.35,
+                solid_capstyle="butt",
+            )
+        kappa_axis.plot(result.t, result.curvature, color=colour, label=label)
+        dkappa_axis.plot(result.t, result.curvature_derivative, color=colour, label=label)
+    world.set_xlim(x0, x1)
+    world.set_ylim(y0, y1)
+    world.set_aspect("equal")
+    size = grid.cell_size
+    world.set_xticks(np.arange(x0, x1 + size / 2, size * max(1, grid.width // 8)))
+    world.set_yticks(np.arange(y0, y1 + size / 2, size * max(1, grid.height // 8)))
+    world.grid(True, color="0.85", lw=0.5)
+    world.legend(loc="lower right", fontsize=8)
+    world.set_title(title or "planned path")
+    kappa_axis.set_ylabel("curvature")
+    kappa_axis.grid(True, color="0.9")
+    kappa_axis.legend(fontsize=8)
+    dkappa_axis.set_ylabel("d curvature / dt")
+    dkappa_axis.set_xlabel("t")
+    dkappa_axis.grid(True, color="0.9")
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+
+
+def plot_curves(cells: Sequence[CellResult], path: str | Path) -> None:
+    """Figs. 5-8 layout: log10 mean best fitness vs iteration, a panel per function."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    functions = list(dict.fromkeys(c.function for c in cells))
+    columns = min(2, len(functions))
+    rows = (len(functions) + columns - 1) // columns
+    figure, axes = plt.subplots(rows, columns, figsize=(6 * columns, 4 * rows), squeeze=False)
+    styles = ["-", "--", "-.", ":", (0, (5, 1)), (0, (3, 1, 1, 1))]
+    for axis, function in zip(axes.flat, functions, strict=False):
+        for index, cell in enumerate(c for c in cells if c.function == function):
+            curve = np.log10(np.maximum(np.asarray(cell.curve), 1e-300))
+            axis.plot(
+                cell.curve_iterations,
+                curve,
+                linestyle=styles[index % len(styles)],
+                label=ALGORITHMS[cell.algorithm].title.split(" (")[0],
+            )
+        axis.set_title(f"Mean fitness of function {FUNCTIONS[function].title}")
+        axis.set_xlabel("iteration")
+        axis.set_ylabel("log10(mean fitness)")
+        axis.legend(fontsize=8)
+    for axis in list(axes.flat)[len(functions) :]:
+        axis.set_visible(False)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
