@@ -5,9 +5,12 @@ from __future__ import annotations
 import logging
 from collections.abc import AsyncIterator, Awaitable, Callable
 from contextlib import asynccontextmanager
+from importlib.resources import files
 from typing import Any
 
 from fastapi import FastAPI, Request, Response
+from fastapi.responses import HTMLResponse
+from fastapi.staticfiles import StaticFiles
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from service import problems
@@ -118,8 +121,20 @@ def create_app(settings: Settings | None = None, executor: Any = None) -> FastAP
     app.include_router(benchmarks.router)
     app.include_router(meta.catalogue)
     app.include_router(meta.operations)
+    mount_page(app)
     app.openapi = lambda: _openapi(app)  # type: ignore[method-assign]
     return app
+
+
+def mount_page(app: FastAPI) -> None:
+    """The web page at ``/`` and its files (``service/static``) under ``/static``."""
+    static = files("service") / "static"
+    index = (static / "index.html").read_text()
+    app.mount("/static", StaticFiles(packages=[("service", "static")]), name="static")
+
+    @app.get("/", include_in_schema=False)
+    def page() -> HTMLResponse:
+        return HTMLResponse(index)
 
 
 def _openapi(app: FastAPI) -> dict[str, Any]:
