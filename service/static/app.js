@@ -17,11 +17,13 @@ const KEY_STORAGE = "pathplan.apiKey";
 
 // -- problems and status ------------------------------------------------------------------
 
-function showProblem(error, context = "") {
+/** Show an API problem (or another error) to the person; ``append`` keeps those shown. */
+function showProblem(error, context = "", append = false) {
   const box = $("problem");
-  box.replaceChildren();
+  if (!append) box.replaceChildren();
   if (!error) { box.hidden = true; return; }
-  const problem = error instanceof ProblemError ? error.problem : { title: "Error", detail: String(error.message || error) };
+  const problem = error instanceof ProblemError ? error.problem
+    : error instanceof Error ? { title: "Error", detail: String(error.message || error) } : error;
   const title = document.createElement("strong");
   title.textContent = `${context}${problem.title || "Error"}${problem.status ? ` (${problem.status})` : ""}`;
   const detail = document.createElement("p");
@@ -42,6 +44,7 @@ function showProblem(error, context = "") {
     line.textContent = `limit: ${problem.limit}`;
     box.append(line);
   }
+  box.append(document.createElement("hr"));
   box.hidden = false;
   const fields = (problem.invalid_params || []).map((p) => p.name);
   if (view.start) view.start.bad = fields.includes("body.start");
@@ -77,7 +80,7 @@ async function loadCatalogue() {
   const [maps, algorithms] = await Promise.all([api.maps(), api.algorithms()]);
   state.catalogue = maps;
   for (const select of document.querySelectorAll('[data-field="optimizer.algorithm"]')) {
-    fillSelect(select, [["", "(method's default)"], ...algorithms.map((a) => [a.name, a.name])], select.value);
+    fillSelect(select, [["", "default"], ...algorithms.map((a) => [a.name, a.name])], select.value);
   }
   const select = $("map-select");
   const previous = select.value;
@@ -272,7 +275,7 @@ async function runOne(name, body, signal) {
     created = await api.createPlan(body, signal);
   } catch (error) {
     state.jobs[name] = { status: "rejected" };
-    if (error instanceof ProblemError) { showProblem(error, `Plan ${name}: `); return; }
+    if (error instanceof ProblemError) { showProblem(error, `Plan ${name}: `, true); return; }
     throw error;
   }
   state.running.locations[name] = created.location;
@@ -285,7 +288,7 @@ async function runOne(name, body, signal) {
     view.plans[name] = job.result;
     view.draw();
   } else if (job.status === "failed") {
-    showProblem(new Error(job.error?.reason || "the job failed"), `Plan ${name}: `);
+    showProblem({ title: "job failed", detail: job.error?.reason || "" }, `Plan ${name}: `, true);
   }
   renderResults();
 }
@@ -310,7 +313,8 @@ function verdict(result) {
 const ROWS = [
   ["verdict", (r) => verdict(r)],
   ["status", (r) => r.status],
-  ["method", (r) => `${r.method} + ${r.algorithm}`],
+  ["method", (r) => r.method],
+  ["algorithm", (r) => r.algorithm],
   ["J (cost)", (r) => fmt(r.cost.total, 6)],
   ["length", (r) => fmt(r.cost.length, 5)],
   ["max |κ|", (r) => fmt(r.cost.max_curvature)],
@@ -326,7 +330,7 @@ const ROWS = [
 
 function progressText(job) {
   if (!job) return "";
-  if (job.status === "sending" || job.status === "queued" || job.status === "rejected") return job.status;
+  if (!["running", "cancelled"].includes(job.status)) return job.status;
   const p = job.progress || {};
   const attempt = p.attempts ? ` · attempt ${p.attempt}/${p.attempts}` : "";
   const best = Number.isFinite(p.best_cost) ? ` · best ${fmt(p.best_cost, 5)}` : "";

@@ -122,19 +122,19 @@ export class MapView {
       if (this.plans[name]) drawn[name] = this.drawPlan(this.plans[name], COLOURS[name]);
     }
     this.canvas.dataset.pathPoints = JSON.stringify(drawn);
-    this.drawScale(height);
+    this.drawScale();
     this.drawEndpoint(this.start, "S", "#2ca02c");
     this.drawEndpoint(this.goal, "G", "#9467bd");
     if (this.highlight) this.drawHighlight();
   }
 
   /** A scale bar of a round length, about 100 pixels long. */
-  drawScale(height) {
+  drawScale() {
     const ctx = this.context;
     const length = niceStep(100 / this.view.scale, 1);
     const px = length * this.view.scale;
     const x = 14;
-    const y = height - 40;
+    const y = 34;
     ctx.fillStyle = "rgba(255, 255, 255, 0.85)";
     ctx.fillRect(x - 6, y - 18, px + 12, 26);
     ctx.strokeStyle = "#333";
@@ -146,7 +146,7 @@ export class MapView {
     ctx.font = "11px system-ui, sans-serif";
     ctx.textAlign = "center";
     ctx.textBaseline = "bottom";
-    ctx.fillText(`${formatTick(length, length)} map units`, x + px / 2, y - 4);
+    ctx.fillText(`${formatTick(length, length)} map unit${length === 1 ? "" : "s"}`, x + px / 2, y - 4);
   }
 
   drawCellGrid(left, top, right, bottom) {
@@ -292,9 +292,12 @@ function niceStep(span, count) {
   return [1, 2, 2.5, 5, 10].map((m) => m * power).find((s) => s >= raw) || raw;
 }
 
+/** A tick label: fixed digits enough for ``step``, or exponents when the step is tiny or huge. */
 function formatTick(value, step) {
+  if (value === 0) return "0";
+  if (step < 1e-3 || step >= 1e5) return value.toExponential(1);
   const digits = Math.max(0, -Math.floor(Math.log10(step)) + (step / 10 ** Math.floor(Math.log10(step)) === 2.5 ? 1 : 0));
-  return Math.abs(value) >= 1e4 || (value !== 0 && Math.abs(value) < 1e-3) ? value.toExponential(1) : value.toFixed(digits);
+  return value.toFixed(digits);
 }
 
 /**
