@@ -124,7 +124,9 @@ def test_plan_case_i_draws_both_paths(browser: Any, server: LiveServer, tmp_path
     assert view.pixels("map", RED) == 0
     page.click("text=case I")
     assert page.input_value("#start-x") == "5" and page.input_value("#goal-y") == "155"
-    page.click("#plan")
+    with page.expect_request(lambda r: r.url.endswith("/events")) as stream:
+        page.click("#plan")
+    assert stream.value.headers["authorization"] == f"Bearer {KEY}"
     page.wait_for_selector("#verdict-A", timeout=120_000)
     page.wait_for_selector("#verdict-B", timeout=120_000)
     assert page.inner_text("#verdict-A") == "feasible"
@@ -135,7 +137,9 @@ def test_plan_case_i_draws_both_paths(browser: Any, server: LiveServer, tmp_path
     assert drawn == {"A": 1001, "B": 1001}
     assert view.pixels("map", RED) > 300 and view.pixels("map", BLUE) > 300
     assert view.pixels("kappa", RED) > 50 and view.pixels("dkappa", BLUE) > 50
-    assert "succeeded · 100/100" in page.inner_text('[data-progress="A"]')
+    assert page.inner_text('[data-progress="A"]') == "succeeded"
+    bar = page.locator('[data-progress="A"] .bar span').evaluate("e => e.style.width")
+    assert bar == "100%"
     with page.expect_download() as download:
         page.click("#download-A")
     saved = tmp_path / "a.json"
