@@ -225,8 +225,8 @@ def main() -> None:
     print(f"seed {args.seed}, robot radius {args.radius} m on the real maps, 0 on the random ones")
     print(
         "| map set | method | truly feasible | false claims | median plan | p95 plan "
-        "| length / grid path | max abs kappa | max abs dkappa/ds | max joint jump kappa, dkappa/ds "
-        "| composite used |"
+        "| length / grid path | max abs kappa | max abs dkappa/ds "
+        "| max joint jump kappa, dkappa/ds | composite used |"
     )
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     for set_name in sets:
@@ -234,8 +234,9 @@ def main() -> None:
             s = summarise(
                 [r for r in rows if r["set"] == set_name and r["method_requested"] == method]
             )
+            share = 100 * s["true"] / s["n"]
             print(
-                f"| {set_name} | {method} | {s['true']}/{s['n']} = {100 * s['true'] / s['n']:.0f} % "
+                f"| {set_name} | {method} | {s['true']}/{s['n']} = {share:.0f} % "
                 f"| {s['false']} | {s['median_s']:.3f} s | {s['p95_s']:.3f} s "
                 f"| {s['length_ratio']:.3f} | {s['kappa']:.3g} | {s['dkappa_ds']:.3g} "
                 f"| {s['jump_kappa']:.1e}, {s['jump_dkappa']:.1e} | {s['composite']}/{s['n']} |"
