@@ -71,9 +71,11 @@ class ObstacleField:
     region within ``margin`` of a blocked diagonal neighbour's corner. Outside the map counts
     as blocked. The answer is exact for ``0 <= margin < cell_size / 2``.
 
-    For speed a finer raster (about 16 x 16 per cell) is classified once as all-good,
-    all-bad or mixed; a point costs one look-up there, and only points in mixed fine cells
-    (those a region line or a corner circle crosses) take the exact 3 x 3 test.
+    For speed a finer raster (about 16 x 16 per cell, fewer on big maps) is classified once as
+    all-good, all-bad or mixed; a point costs one look-up there, and only points in mixed fine
+    cells (those a region line or a corner circle crosses) take the exact 3 x 3 test. Only free
+    cells next to a blocked one can be mixed, so only they get a 3 x 3 table: building the
+    field costs a few passes over the map plus work proportional to the obstacles' boundary.
     """
 
     def __init__(self, grid: GridMap, margin: float = 0.0) -> None:
@@ -88,29 +90,41 @@ class ObstacleField:
         padded = _padded_blocked(grid)
         height, width = padded.shape
         self._shape = (height, width)
-        table = np.full((height, width, 3, 3), _BAD, dtype=np.int8)
-        core = np.zeros((height - 2, width - 2, 3, 3), dtype=np.int8)
 
         def neighbour(dy: int, dx: int) -> NDArray[np.bool_]:
             return padded[1 + dy : height - 1 + dy, 1 + dx : width - 1 + dx]
 
+        near = np.zeros(grid.blocked.shape, dtype=bool)
         if margin > 0:
-            for ry, dy in ((0, -1), (1, 0), (2, 1)):
-                for rx, dx in ((0, -1), (1, 0), (2, 1)):
-                    if dy == 0 and dx == 0:
-                        continue
-                    if dy == 0 or dx == 0:
-                        core[..., ry, rx] = np.where(neighbour(dy, dx), _BAD, _GOOD)
-                        continue
-                    sides = neighbour(dy, 0) | neighbour(0, dx)
-                    corner = np.where(neighbour(dy, dx), _CORNER, _GOOD)
-                    core[..., ry, rx] = np.where(sides, _BAD, corner)
-        table[1:-1, 1:-1] = np.where(grid.blocked[..., None, None], _BAD, core)
+            for dy in (-1, 0, 1):
+                for dx in (-1, 0, 1):
+                    if dy or dx:
+                        near |= neighbour(dy, dx)
+            near &= ~grid.blocked
+        rows, cols = np.nonzero(near)
+        table = np.empty((rows.size, 3, 3), dtype=np.int8)
+        table[:, 1, 1] = _GOOD
+        for ry, dy in ((0, -1), (1, 0), (2, 1)):
+            for rx, dx in ((0, -1), (1, 0), (2, 1)):
+                if dy == 0 and dx == 0:
+                    continue
+                if dy == 0 or dx == 0:
+                    table[:, ry, rx] = np.where(padded[rows + 1 + dy, cols + 1 + dx], _BAD, _GOOD)
+                    continue
+                sides = padded[rows + 1 + dy, cols + 1] | padded[rows + 1, cols + 1 + dx]
+                corner = np.where(padded[rows + 1 + dy, cols + 1 + dx], _CORNER, _GOOD)
+                table[:, ry, rx] = np.where(sides, _BAD, corner)
         self._table = table.reshape(-1)
+        self._slot = np.full((height, width), -1, dtype=np.int64)
+        self._slot[rows + 1, cols + 1] = np.arange(rows.size)
         self._factor = self._fine_factor(height * width)
-        self._fine = self._classify_fine(table).reshape(-1)
-        self._fine_width = width * self._factor
-        self._fine_height = height * self._factor
+        k = self._factor
+        fine = np.empty((height, k, width, k), dtype=np.int8)
+        fine[...] = np.where(padded, _BAD, _GOOD)[:, None, :, None]
+        fine[rows + 1, :, cols + 1, :] = self._classify_fine(table)
+        self._fine = fine.reshape(-1)
+        self._fine_width = width * k
+        self._fine_height = height * k
         self._buffers: dict[
             tuple[tuple[int, ...], str],
             tuple[FloatArray, FloatArray, NDArray[np.intp], NDArray[np.intp]],
@@ -122,7 +136,7 @@ class ObstacleField:
         cap = max(1, min(40, int(math.sqrt(_FINE_CELLS / cells))))
         preferred = min(cap, 16)
         if self.margin == 0.0:
-            return preferred
+            return 1
         for factor in [*range(preferred, cap + 1), *range(preferred - 1, 0, -1)]:
             steps = self.margin * factor / self.grid.cell_size
             if abs(steps - round(steps)) < 1e-9:
@@ -130,19 +144,19 @@ class ObstacleField:
         return preferred
 
     def _classify_fine(self, table: NDArray[np.int8]) -> NDArray[np.int8]:
-        """Codes of the fine raster: _GOOD, _BAD, or _MIXED where the exact test is needed."""
+        """Fine codes ``(n, k, k)`` of the tabled cells: _GOOD, _BAD, or _MIXED where the exact
+        test is needed."""
         k, size, m = self._factor, self.grid.cell_size, self.margin
-        height, width = self._shape
         lower = np.arange(k) * (size / k)
         upper = lower + size / k
         first = (lower >= m).astype(int) + (lower >= size - m)
         last = (upper > m).astype(int) + (upper > size - m)
-        fine = np.empty((height, k, width, k), dtype=np.int8)
+        fine = np.empty((table.shape[0], k, k), dtype=np.int8)
         for j in range(k):
             for i in range(k):
-                codes = table[:, :, first[j] : last[j] + 1, first[i] : last[i] + 1]
-                pure = np.where((codes == _BAD).all(axis=(2, 3)), _BAD, _MIXED)
-                pure = np.where((codes == _GOOD).all(axis=(2, 3)), _GOOD, pure)
+                codes = table[:, first[j] : last[j] + 1, first[i] : last[i] + 1]
+                pure = np.where((codes == _BAD).all(axis=(1, 2)), _BAD, _MIXED)
+                pure = np.where((codes == _GOOD).all(axis=(1, 2)), _GOOD, pure)
                 single = first[j] == last[j] and first[i] == last[i]
                 if single and first[i] != 1 and first[j] != 1:
                     cx = 0.0 if first[i] == 0 else size
@@ -161,8 +175,8 @@ class ObstacleField:
                         corner = _GOOD
                     else:
                         corner = _MIXED
-                    pure = np.where(codes[:, :, 0, 0] == _CORNER, corner, pure)
-                fine[:, j, :, i] = pure
+                    pure = np.where(codes[:, 0, 0] == _CORNER, corner, pure)
+                fine[:, j, i] = pure
         return fine
 
     def bad(self, points: ArrayLike) -> NDArray[np.bool_]:
@@ -214,7 +228,7 @@ class ObstacleField:
         return buffers
 
     def _exact(self, x: FloatArray, y: FloatArray) -> NDArray[np.bool_]:
-        """The 3 x 3 region test, for points the fine raster leaves open."""
+        """The 3 x 3 region test, for points the fine raster leaves open (all in tabled cells)."""
         size = self.grid.cell_size
         height, width = self._shape
         with np.errstate(invalid="ignore"):
@@ -227,10 +241,8 @@ class ObstacleField:
         m = self.margin
         rx = (fx >= m).astype(np.int64) + (fx >= size - m)
         ry = (fy >= m).astype(np.int64) + (fy >= size - m)
-        index = ((row.astype(np.int64) * width + col.astype(np.int64)) * 3 + ry) * 3 + rx
-        code = self._table[index]
-        if m == 0.0:
-            return code >= 2
+        slot = self._slot[row.astype(np.int64), col.astype(np.int64)]
+        code = self._table[(slot * 3 + ry) * 3 + rx]
         cx = fx - (rx == 2) * size
         cy = fy - (ry == 2) * size
         near_corner = cx * cx + cy * cy < m * m
@@ -305,9 +317,11 @@ def segments_violations(
     # blocked square clear the piece at once, and only the rest take the exact slab test.
     roomy = grid.inflate(size * (0.36 + reach))
     clear = roomy.points_feasible(a) & roomy.points_feasible(b)
-    unsure = np.flatnonzero(~clear)
-    hit_any = np.zeros(a.shape[0], dtype=bool)
-    hit_cell = np.full(a.shape[0], -1, dtype=np.int64)
+    # A piece that starts deep inside a blocked cell meets it: no need for the slab test.
+    deep, deep_cell = _deep_inside(grid, a, max(shrink, 0.0))
+    unsure = np.flatnonzero(~clear & ~deep)
+    hit_any = deep.copy()
+    hit_cell = np.where(deep, deep_cell, -1)
     if unsure.size:
         hit_any[unsure], hit_cell[unsure] = _pieces_meet_blocked(
             grid, a[unsure], b[unsure], shrink, reach
@@ -319,6 +333,22 @@ def segments_violations(
     first_cell[owner[order]] = hit_cell[order]
     cells = np.where(piece_violated, first_cell, cells)
     return violated | piece_violated, cells
+
+
+def _deep_inside(
+    grid: GridMap, points: FloatArray, shrink: float
+) -> tuple[NDArray[np.bool_], NDArray[np.int64]]:
+    """Points inside a blocked cell and more than ``shrink`` (plus a hair) from its sides."""
+    size = grid.cell_size
+    col, row, inside = grid._indices(points[:, 0], points[:, 1])
+    number = row * grid.width + col
+    x0, y0 = grid.origin
+    fx = points[:, 0] - (x0 + col * size)
+    fy = points[:, 1] - (y0 + row * size)
+    edge = shrink + _JOIN * size
+    away = (fx > edge) & (fx < size - edge) & (fy > edge) & (fy < size - edge)
+    deep = inside & grid.blocked.reshape(-1)[number] & away
+    return deep, np.where(deep, number, -1)
 
 
 def _pieces_meet_blocked(

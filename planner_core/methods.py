@@ -53,6 +53,7 @@ GRADING = 0.5
 SHARP_TURN = math.radians(25.0)
 BOX_CELLS = 4.0
 COMPOSITE_SAMPLES_CAP = 2048
+SAMPLE_SPACING_CELLS = 2.5
 
 
 @dataclass
@@ -286,9 +287,9 @@ class CompositeMethod:
         return np.clip(particles, encoding.bounds[:, 0], encoding.bounds[:, 1])
 
     def search_samples(self, encoding: Encoding, context: AttemptContext) -> int:
-        """About one sample per 1.5 cells of the route, at least 4 per piece."""
+        """About one sample per ``SAMPLE_SPACING_CELLS`` of the route, at least 4 per piece."""
         length = float(np.linalg.norm(np.diff(context.route.polyline, axis=0), axis=1).sum())
-        per_length = math.ceil(length / (1.5 * context.grid.cell_size))
+        per_length = math.ceil(length / (SAMPLE_SPACING_CELLS * context.grid.cell_size))
         pieces = encoding.count - 5
         return int(min(COMPOSITE_SAMPLES_CAP, max(4 * pieces, per_length, 64)))
 

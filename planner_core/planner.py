@@ -109,7 +109,7 @@ class PlanSettings:
         bounds_margin: how far beyond the map edges the free points of the single curve and
             the segments may go; None means a quarter of the map's larger side.
         route_margin: how far from obstacles the grid route keeps where it can; None means
-            2 cells.
+            the robot radius, at least 2 cells.
         initialization: ``"grid_path"`` (part of the swarm along the route) or ``"random"``.
         grid_fraction: share of the swarm seeded along the route.
         grid_noise: standard deviation of the seeding noise, in cells (composite curve: in
@@ -182,7 +182,7 @@ class PlanSettings:
     def route_margin_for(self, grid: GridMap) -> float:
         """How far the grid route keeps from obstacles where it can (map units)."""
         if self.route_margin is None:
-            return ROUTE_MARGIN_CELLS * grid.cell_size
+            return max(ROUTE_MARGIN_CELLS * grid.cell_size, self.inflation_radius)
         return float(self.route_margin)
 
     def algorithm_for(self, method: CurveMethod) -> str:
