@@ -20,6 +20,7 @@ the same attempt loop for all of them.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -54,6 +55,7 @@ SHARP_TURN = math.radians(25.0)
 BOX_CELLS = 4.0
 COMPOSITE_SAMPLES_CAP = 2048
 SAMPLE_SPACING_CELLS = 2.5
+POLISH_ROUNDS = 3
 
 
 @dataclass
@@ -96,6 +98,10 @@ class CurveMethod(Protocol):
     ) -> FloatArray | None: ...
 
     def search_samples(self, encoding: Encoding, context: AttemptContext) -> int: ...
+
+    def polish(
+        self, encoding: Encoding, positions: FloatArray, cost: Callable[[FloatArray], FloatArray]
+    ) -> FloatArray: ...
 
 
 @dataclass(frozen=True)
@@ -164,6 +170,12 @@ class _WayPointMethod:
     """Shared seeding of the two methods whose particles are free points in the map."""
 
     default_algorithm = "improved_pso"
+
+    def polish(
+        self, encoding: Encoding, positions: FloatArray, cost: Callable[[FloatArray], FloatArray]
+    ) -> FloatArray:
+        """Nothing to polish: the swarm's best is the attempt's curve."""
+        return positions
 
     def _inner_guess(self, encoding: Encoding, target: FloatArray, t: FloatArray) -> FloatArray:
         raise NotImplementedError
@@ -285,6 +297,42 @@ class CompositeMethod:
         spread = 0.25 * (encoding.bounds[:, 1] - encoding.bounds[:, 0]) * grid_noise
         particles = _noisy_copies(centre, count, spread, rng)
         return np.clip(particles, encoding.bounds[:, 0], encoding.bounds[:, 1])
+
+    def polish(
+        self, encoding: Encoding, positions: FloatArray, cost: Callable[[FloatArray], FloatArray]
+    ) -> FloatArray:
+        """Put back every control point the swarm moved for nothing.
+
+        Eq. 10 counts only the largest curvature and curvature derivative, so the swarm's best
+        may carry wiggles elsewhere (on straight legs) that cost it nothing. Each inner point
+        is tried at its seed position, all in one batched cost call; the ones that do not raise
+        J are put back together, first the even points and then the odd ones (neighbours
+        interact), keeping a batch only if the whole batch does not raise J.
+        """
+        assert isinstance(encoding, CompositeEncoding)
+        seed = encoding.polygon[1:-1]
+        current = positions.copy()
+        for _ in range(POLISH_ROUNDS):
+            base = float(cost(current[None])[0])
+            points = current.reshape(-1, 2)
+            trials = np.repeat(points[None], len(points), axis=0)
+            index = np.arange(len(points))
+            trials[index, index] = seed
+            gain = cost(trials.reshape(len(points), -1)) <= base
+            gain &= np.any(points != seed, axis=1)
+            if not gain.any():
+                break
+            for parity in (0, 1):
+                chosen = gain & (index % 2 == parity)
+                if not chosen.any():
+                    continue
+                candidate = points.copy()
+                candidate[chosen] = seed[chosen]
+                if float(cost(candidate.reshape(1, -1))[0]) <= base:
+                    points = candidate
+                    base = float(cost(points.reshape(1, -1))[0])
+            current = points.reshape(-1)
+        return current
 
     def search_samples(self, encoding: Encoding, context: AttemptContext) -> int:
         """About one sample per ``SAMPLE_SPACING_CELLS`` of the route, at least 4 per piece."""

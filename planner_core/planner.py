@@ -381,14 +381,29 @@ def _method_plan(settings: PlanSettings, found: Route) -> list[tuple[CurveMethod
 
 @dataclass
 class _Outcome:
-    """One attempt's result, kept while the attempts go on."""
+    """One attempt's result, kept while the attempts go on: the curve it returns and its
+    verdict, and the verdict of the optimised curve (another when that one collided)."""
 
     encoding: Encoding
     result: OptimizeResult
     positions: FloatArray
     check: CurveCheck
+    searched_positions: FloatArray
+    searched: CurveCheck
     within: bool
-    fallback: bool
+
+    @property
+    def fallback(self) -> bool:
+        """True when the optimised curve collided and the seeded one is kept instead."""
+        return self.check is not self.searched
+
+    @property
+    def rank(self) -> int:
+        """0 an optimised curve that is feasible and keeps the curvature limit; 1 a seeded one
+        (attempts go on, and it is kept in case none does better); 2 anything else."""
+        if not (self.check.feasible and self.within):
+            return 2
+        return 1 if self.fallback else 0
 
 
 def plan(
@@ -474,20 +489,20 @@ def _plan(
                     len(outcome.encoding.breaks) - 1,
                     settings.weights.penalty_ratio * settings.penalty_growth**attempt,
                     float(result.fun),
-                    outcome.check.feasible,
+                    outcome.searched.feasible,
                     result.nit,
                     result.status,
                     result.elapsed_s,
                 )
             )
-            rank = (0 if outcome.check.feasible and outcome.within else 1, float(result.fun))
+            rank = (outcome.rank, float(result.fun))
             if best is None or rank < best[0]:
                 best = (rank, outcome)
-            previous = Attempt(outcome.encoding, outcome.positions, outcome.check)
+            previous = Attempt(outcome.encoding, outcome.searched_positions, outcome.searched)
             if result.status != "succeeded":
                 stop_reason = result.status  # type: ignore[assignment]
                 break
-            if outcome.check.feasible and outcome.within:
+            if outcome.rank == 0:
                 break
             if deadline is not None and time.perf_counter() >= deadline:
                 stop_reason = "time_budget_exhausted"
@@ -583,8 +598,12 @@ def _attempt(
         initial = method.seeds(
             encoding, context, rng, settings.swarm_size, settings.grid_fraction, settings.grid_noise
         )
+
+    def objective(positions: FloatArray) -> FloatArray:
+        return cost(encoding.control_points(positions))
+
     result = minimize(
-        lambda positions: cost(encoding.control_points(positions)),
+        objective,
         encoding.bounds,
         algorithm=settings.algorithm_for(method),
         swarm_size=settings.swarm_size,
@@ -595,19 +614,24 @@ def _attempt(
         time_budget_s=remaining,
         initial_positions=initial,
     )
-    positions, check = result.x, _exact_check(context.grid, encoding, result.x, settings)
-    fallback = False
-    if not check.feasible and initial is not None:
+    polished = method.polish(encoding, result.x, objective)
+    searched = _exact_check(context.grid, encoding, polished, settings)
+    if not searched.feasible and polished is not result.x:
+        polished = result.x
+        searched = _exact_check(context.grid, encoding, polished, settings)
+    positions, check = polished, searched
+    if not searched.feasible and initial is not None:
         seeded = _exact_check(context.grid, encoding, initial[0], settings)
         if seeded.feasible:
-            positions, check, fallback = initial[0], seeded, True
+            positions, check = initial[0], seeded
     return _Outcome(
         encoding,
         result,
         positions,
         check,
+        polished,
+        searched,
         _within_limit(encoding, positions, settings),
-        fallback,
     )
 
 
