@@ -1,7 +1,8 @@
-"""The paper's two cases over seeds 1..20: Bezier + improved PSO against cubic segments + MDPSO.
+"""The paper's two cases over seeds 1..20: every curve method, default settings.
 
 Prints a Markdown table of median (min-max) cost J, length, max |kappa|, max |d kappa / dt|,
-the largest curvature jump at a joint, the feasible count and the median wall time.
+the largest curvature jump at a joint, the feasible count and the median wall time, for the
+default ``auto`` method, the single Bezier curve, the composite curve and cubic segments.
 Run: python bench/plan_table.py [--paper]   (--paper: the paper's exact method, no extras)
 """
 
@@ -29,9 +30,15 @@ def main() -> None:
     builtin = BUILTIN_MAPS["paper_fig3"]
     base = PlanSettings.paper() if args.paper else PlanSettings()
     methods = {
-        "Bezier + improved PSO": base,
+        "Bezier + improved PSO": replace(base, method="bezier"),
         "cubic segments + MDPSO": replace(base, method="cubic_segments"),
     }
+    if not args.paper:
+        methods = {
+            "auto (default)": base,
+            **methods,
+            "composite + improved PSO": replace(base, method="composite"),
+        }
     print(
         "| case | method | feasible | J | length | max abs kappa | max abs dkappa/dt "
         "| max joint jump | median time |"

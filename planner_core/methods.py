@@ -301,25 +301,32 @@ class CompositeMethod:
     def polish(
         self, encoding: Encoding, positions: FloatArray, cost: Callable[[FloatArray], FloatArray]
     ) -> FloatArray:
-        """Put back every control point the swarm moved for nothing.
+        """Take out the wiggles the swarm left where they cost it nothing.
 
         Eq. 10 counts only the largest curvature and curvature derivative, so the swarm's best
-        may carry wiggles elsewhere (on straight legs) that cost it nothing. Each inner point
-        is tried at its seed position, all in one batched cost call; the ones that do not raise
-        J are put back together, first the even points and then the odd ones (neighbours
-        interact), keeping a batch only if the whole batch does not raise J.
+        may carry wiggles elsewhere (on straight legs, between corners) that do not raise J.
+        Each inner point is tried at its seed position and at the mean of its neighbours, all
+        in one batched cost call; the moves that do not raise J are made together, first at
+        the even points and then at the odd ones (neighbours interact), a batch kept only if
+        the whole batch does not raise J.
         """
         assert isinstance(encoding, CompositeEncoding)
         seed = encoding.polygon[1:-1]
         current = positions.copy()
+        count = len(seed)
+        index = np.arange(count)
         for _ in range(POLISH_ROUNDS):
             base = float(cost(current[None])[0])
             points = current.reshape(-1, 2)
-            trials = np.repeat(points[None], len(points), axis=0)
-            index = np.arange(len(points))
-            trials[index, index] = seed
-            gain = cost(trials.reshape(len(points), -1)) <= base
-            gain &= np.any(points != seed, axis=1)
+            full = encoding.control_points(current)
+            options = np.stack([seed, 0.5 * (full[:-2] + full[2:])])  # seed, neighbours' mean
+            trials = np.repeat(points[None, None], 2, axis=0).repeat(count, axis=1)
+            trials[:, index, index] = options
+            scores = cost(trials.reshape(2 * count, -1)).reshape(2, count)
+            choice = np.argmin(scores, axis=0)
+            gain = scores[choice, index] <= base
+            target = options[choice, index]
+            gain &= np.any(points != target, axis=1)
             if not gain.any():
                 break
             for parity in (0, 1):
@@ -327,10 +334,10 @@ class CompositeMethod:
                 if not chosen.any():
                     continue
                 candidate = points.copy()
-                candidate[chosen] = seed[chosen]
-                if float(cost(candidate.reshape(1, -1))[0]) <= base:
-                    points = candidate
-                    base = float(cost(points.reshape(1, -1))[0])
+                candidate[chosen] = target[chosen]
+                score = float(cost(candidate.reshape(1, -1))[0])
+                if score <= base:
+                    points, base = candidate, score
             current = points.reshape(-1)
         return current
 

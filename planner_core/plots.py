@@ -76,12 +76,14 @@ def plot_plans(
             )
         kappa_axis.plot(result.t, result.curvature, color=colour, label=label)
         dkappa_axis.plot(result.t, result.curvature_derivative, color=colour, label=label)
-    world.set_xlim(x0, x1)
-    world.set_ylim(y0, y1)
+    left, right, bottom, top = _view(grid, results)
+    world.set_xlim(left, right)
+    world.set_ylim(bottom, top)
     world.set_aspect("equal")
-    size = grid.cell_size
-    world.set_xticks(np.arange(x0, x1 + size / 2, size * max(1, grid.width // 8)))
-    world.set_yticks(np.arange(y0, y1 + size / 2, size * max(1, grid.height // 8)))
+    if grid.width <= 64 and grid.height <= 64:  # cell lines on small maps, as in Fig. 3
+        size = grid.cell_size
+        world.set_xticks(np.arange(x0, x1 + size / 2, size * max(1, grid.width // 8)))
+        world.set_yticks(np.arange(y0, y1 + size / 2, size * max(1, grid.height // 8)))
     world.grid(True, color="0.85", lw=0.5)
     world.legend(loc="lower right", fontsize=8)
     world.set_title(title or "planned path")
@@ -94,6 +96,19 @@ def plot_plans(
     figure.tight_layout()
     figure.savefig(path, dpi=110)
     plt.close(figure)
+
+
+def _view(grid: GridMap, results: Sequence[PlanResult]) -> tuple[float, float, float, float]:
+    """The whole map when the paths span most of it, else the paths' box plus a margin."""
+    x0, x1, y0, y1 = grid.extent
+    xs = np.concatenate([r.x for r in results])
+    ys = np.concatenate([r.y for r in results])
+    pad = max(0.15 * max(np.ptp(xs), np.ptp(ys)), 4 * grid.cell_size)
+    left, right = max(x0, xs.min() - pad), min(x1, xs.max() + pad)
+    bottom, top = max(y0, ys.min() - pad), min(y1, ys.max() + pad)
+    if (right - left) * (top - bottom) > 0.5 * (x1 - x0) * (y1 - y0):
+        return x0, x1, y0, y1
+    return float(left), float(right), float(bottom), float(top)
 
 
 def plot_curves(cells: Sequence[CellResult], path: str | Path) -> None:
