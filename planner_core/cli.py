@@ -172,7 +172,12 @@ class Planned:
 
 def _label(result: PlannedPath) -> str:
     points = len(result.control_points)
-    size = f"{points} control points" if result.segments is None else f"{points - 2} way points"
+    if result.method == "cubic_segments":
+        size = f"{points - 2} way points"
+    elif result.segments is not None:
+        size = f"{points} control points, {len(result.segments)} pieces"
+    else:
+        size = f"{points} control points"
     return f"{result.method} + {result.algorithm} ({size})"
 
 
