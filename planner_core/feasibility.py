@@ -351,6 +351,18 @@ def _deep_inside(
     return deep, np.where(deep, number, -1)
 
 
+def _join_codes(grid: GridMap) -> NDArray[np.uint8]:
+    """Per padded cell, which of its sides face a blocked neighbour: bits left, right, below,
+    above (the outside of the map counts as blocked)."""
+    padded = grid.derived("padded_blocked", lambda: _padded_blocked(grid))
+    ring = np.pad(padded, 1, constant_values=True)
+    codes = ring[1:-1, :-2].astype(np.uint8)
+    codes |= ring[1:-1, 2:].astype(np.uint8) << 1
+    codes |= ring[:-2, 1:-1].astype(np.uint8) << 2
+    codes |= ring[2:, 1:-1].astype(np.uint8) << 3
+    return codes
+
+
 def _pieces_meet_blocked(
     grid: GridMap, a: FloatArray, b: FloatArray, shrink: float, reach: float
 ) -> tuple[NDArray[np.bool_], NDArray[np.int64]]:
@@ -363,6 +375,7 @@ def _pieces_meet_blocked(
     """
     size = grid.cell_size
     padded = grid.derived("padded_blocked", lambda: _padded_blocked(grid))
+    joins = grid.derived("join_codes", lambda: _join_codes(grid))
     height, width = padded.shape
     origin = np.array(grid.origin)
     local_a = (a - origin) / size + 1.0
@@ -370,7 +383,9 @@ def _pieces_meet_blocked(
     base = np.floor(np.minimum(local_a, local_b) - reach)
     top = np.floor(np.maximum(local_a, local_b) + reach)
     direction = b - a
-    joined = -_JOIN * size
+    # how far each side of a box moves in: shrink where the neighbour is free, out by a hair
+    # where it is blocked, indexed by the side's bit
+    inset = np.array([shrink, -_JOIN * size])
     hit_any = np.zeros(a.shape[0], dtype=bool)
     hit_cell = np.full(a.shape[0], -1, dtype=np.int64)
     named = np.zeros(a.shape[0], dtype=bool)
@@ -378,33 +393,31 @@ def _pieces_meet_blocked(
         for oy in (0, 1):
             col = base[:, 0] + ox
             row = base[:, 1] + oy
-            candidate = (col <= top[:, 0]) & (row <= top[:, 1])
             ci = np.clip(col, 0, width - 1).astype(np.int64)
             ri = np.clip(row, 0, height - 1).astype(np.int64)
-            candidate &= padded[ri, ci]
-            low = np.stack([col - 1.0, row - 1.0], axis=-1) * size + origin
-            left = padded[ri, np.maximum(ci - 1, 0)]
-            right = padded[ri, np.minimum(ci + 1, width - 1)]
-            below = padded[np.maximum(ri - 1, 0), ci]
-            above = padded[np.minimum(ri + 1, height - 1), ci]
-            lower = low + np.stack(
-                [np.where(left, joined, shrink), np.where(below, joined, shrink)], axis=-1
-            )
-            upper = (
-                low
-                + size
-                - np.stack(
-                    [np.where(right, joined, shrink), np.where(above, joined, shrink)], axis=-1
-                )
-            )
-            hit = candidate & _segment_meets_box(a, direction, lower, upper)
-            inside_map = (ci >= 1) & (ci <= width - 2) & (ri >= 1) & (ri <= height - 2)
-            number = np.where(inside_map, (ri - 1) * grid.width + (ci - 1), -1)
+            candidate = np.flatnonzero((col <= top[:, 0]) & (row <= top[:, 1]) & padded[ri, ci])
+            if not candidate.size:
+                continue
+            r, c = ri[candidate], ci[candidate]
+            code = joins[r, c]
+            low = np.stack([c - 1.0, r - 1.0], axis=-1) * size + origin
+            lower = low + np.stack([inset[code & 1], inset[(code >> 2) & 1]], axis=-1)
+            upper = low + size - np.stack([inset[(code >> 1) & 1], inset[(code >> 3) & 1]], axis=-1)
+            start, step = a[candidate], direction[candidate]
+            hit = _segment_meets_box(start, step, lower, upper)
+            if not hit.any():
+                continue
+            hits = candidate[hit]
+            inside_map = (c >= 1) & (c <= width - 2) & (r >= 1) & (r <= height - 2)
+            number = np.where(inside_map, (r - 1) * grid.width + (c - 1), -1)[hit]
             # name the cell a piece enters itself rather than one whose shared side it grazes
-            own = hit & _segment_meets_box(a, direction, low + shrink, low + size - shrink)
-            hit_cell = np.where((own & ~named) | (hit & ~hit_any), number, hit_cell)
-            named |= own
-            hit_any |= hit
+            own = _segment_meets_box(
+                start[hit], step[hit], low[hit] + shrink, low[hit] + size - shrink
+            )
+            rename = (own & ~named[hits]) | ~hit_any[hits]
+            hit_cell[hits[rename]] = number[rename]
+            named[hits] |= own
+            hit_any[hits] = True
     return hit_any, hit_cell
 
 

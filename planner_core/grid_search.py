@@ -150,41 +150,67 @@ def shortcut_polyline(grid: GridMap, points: FloatArray) -> FloatArray:
     ``TOUCH_GAP`` of a cell from every blocked cell, so the taut polyline never runs exactly
     along an obstacle's edge or through the corner point between two blocked cells.
     """
-    count = len(points)
-    gap = -TOUCH_GAP * grid.cell_size
-    needed = np.zeros(count, dtype=bool)
-    needed[[0, -1]] = True
-    pending = [(0, count - 1)]
+    return points[_pull_taut(points, [(0, len(points) - 1, grid)])]
+
+
+def _pull_taut(points: FloatArray, runs: list[tuple[int, int, GridMap]]) -> list[int]:
+    """Indices of the vertices :func:`shortcut_polyline` keeps, for consecutive runs of one
+    path (``first``, ``last`` index and the grid each is pulled on; run ends are kept), all
+    runs pulled together so every level costs one batched test per grid."""
+    needed = np.zeros(len(points), dtype=bool)
+    owner = np.zeros(len(points), dtype=np.int64)
+    for number, (first, last, _) in enumerate(runs):
+        needed[[first, last]] = True
+        owner[first + 1 : last] = number
+    grids = [grid for _, _, grid in runs]
+
+    def blocked(
+        starts: NDArray[np.int64], ends: NDArray[np.int64], run: NDArray[np.int64]
+    ) -> NDArray[np.bool_]:
+        """Which segments ``starts -> ends`` (of runs ``run``) are not clear on their grid."""
+        result = np.zeros(starts.size, dtype=bool)
+        for number in np.unique(run):
+            mine = run == number
+            grid = grids[number]
+            result[mine], _ = segments_violations(
+                grid, points[starts[mine]], points[ends[mine]], shrink=-TOUCH_GAP * grid.cell_size
+            )
+        return result
+
+    pending = [(first, last, number) for number, (first, last, _) in enumerate(runs)]
     while pending:
-        spans = np.array(pending)
+        spans = np.array(pending, dtype=np.int64).reshape(-1, 3)
         spans = spans[spans[:, 1] - spans[:, 0] > 1]
         if not spans.size:
             break
-        blocked, _ = segments_violations(grid, points[spans[:, 0]], points[spans[:, 1]], shrink=gap)
         pending = []
-        for first, last in spans[blocked]:
+        for first, last, number in spans[blocked(spans[:, 0], spans[:, 1], spans[:, 2])]:
             inner = points[first + 1 : last]
             chord = points[last] - points[first]
             offset = inner - points[first]
             distance = np.abs(chord[0] * offset[:, 1] - chord[1] * offset[:, 0])
             split = first + 1 + int(np.argmax(distance))
             needed[split] = True
-            pending += [(first, split), (split, last)]
+            pending += [(first, split, number), (split, last, number)]
+    ends = {int(i) for first, last, _ in runs for i in (first, last)}
     kept: list[int] = np.flatnonzero(needed).tolist()
-    changed = True
-    while changed and len(kept) > 2:
-        changed = False
+    while len(kept) > 2:
         index = np.array(kept)
-        blocked, _ = segments_violations(grid, points[index[:-2]], points[index[2:]], shrink=gap)
-        removable = np.flatnonzero(~blocked)
-        if removable.size:
-            drop = set()
-            for i in removable:  # never two neighbours in one pass
-                if i - 1 not in drop and i + 1 not in drop:
-                    drop.add(int(i))
-            kept = [k for j, k in enumerate(kept) if j - 1 not in drop]
-            changed = True
-    return points[kept]
+        middle = index[1:-1]
+        movable = np.array([int(i) not in ends for i in middle], dtype=bool)
+        removable = movable.copy()
+        if movable.any():
+            removable[movable] = ~blocked(
+                index[:-2][movable], index[2:][movable], owner[middle[movable]]
+            )
+        if not removable.any():
+            break
+        drop: set[int] = set()
+        for i in np.flatnonzero(removable):  # never two neighbours in one pass
+            if i - 1 not in drop and i + 1 not in drop:
+                drop.add(int(i))
+        kept = [k for j, k in enumerate(kept) if j - 1 not in drop]
+    return kept
 
 
 def route(grid: GridMap, start: FloatArray, goal: FloatArray, margin: float) -> Route:
@@ -196,22 +222,16 @@ def route(grid: GridMap, start: FloatArray, goal: FloatArray, margin: float) -> 
     centres[0], centres[-1] = start, goal
     flat_band = band.reshape(-1)[np.asarray(cells)]
     breaks = np.flatnonzero(np.diff(flat_band.astype(np.int8))) + 1
-    pieces: list[FloatArray] = []
-    flags: list[NDArray[np.bool_]] = []
-    for first, last in zip(
-        np.concatenate([[0], breaks]), np.concatenate([breaks, [len(cells)]]), strict=True
-    ):
-        # Each run is pulled on its own grid; neighbouring runs share their junction vertex.
-        lo = max(0, int(first) - 1)
-        part = centres[lo : int(last)]
-        pulled = shortcut_polyline(grid if flat_band[first] else kept_clear, part)
-        if pieces:
-            pulled = pulled[1:]
-        pieces.append(pulled)
-        flags.append(np.full(len(pulled), bool(flat_band[first])))
-    polyline = np.concatenate(pieces)
-    in_band = np.concatenate(flags)
-    return Route(cells, centres, polyline, in_band, float(margin))
+    firsts = np.concatenate([[0], breaks - 1]).astype(np.int64)
+    lasts = np.concatenate([breaks - 1, [len(cells) - 1]]).astype(np.int64)
+    # Each run is pulled on its own grid; neighbouring runs share their junction vertex.
+    runs = [
+        (int(first), int(last), grid if flat_band[min(first + 1, last)] else kept_clear)
+        for first, last in zip(firsts, lasts, strict=True)
+        if last > first
+    ]
+    kept = _pull_taut(centres, runs) if runs else [0, len(cells) - 1]
+    return Route(cells, centres, centres[kept], flat_band[kept], float(margin))
 
 
 def _cell_centres(grid: GridMap, cells: list[int]) -> FloatArray:
