@@ -10,6 +10,13 @@ connected region of the map inflated by the robot radius. The costmap cost is Na
 inflation law, ``252 exp(-3 (d - r))`` at distance ``d`` beyond the robot radius ``r``
 (cost_scaling_factor 3.0, Nav2's default), so cost < 210 means ``d > r + 0.061 m``.
 
+The table gives, per map set and method: the truly feasible share and the false claims;
+the median and 95th-percentile wall time of a plan and its median CPU time (the first plan
+on a map includes building its fields); and, over the truly feasible plans, the medians of
+the length divided by the shortest 8-connected cell path's (exact A* on the map inflated by
+the robot radius), of each plan's max |kappa| and max |d kappa / ds|, and the largest jump
+of kappa and d kappa / ds at any joint (composite curves).
+
 Every result is written as the API's plan-result JSON and checked by
 ``../shared/tools/check_path.py MAP.yaml RESULT.json --radius R`` (a dense re-check against
 the raw map that does not use this project's code). "Truly feasible" means the planner says
@@ -37,6 +44,7 @@ import numpy as np
 from scipy import ndimage
 
 from planner_core.grid_map import GridMap
+from planner_core.grid_search import grid_path
 from planner_core.planner import PlanSettings, plan
 from planner_core.schema import PlanRequest, plan_result_json
 
@@ -109,6 +117,15 @@ def random_maps(count: int, pairs: int, rng: random.Random, folder: Path) -> lis
     return result
 
 
+def shortest_grid_length(grid: GridMap, start: tuple, goal: tuple, radius: float) -> float:
+    """Length of the shortest 8-connected cell path on the map inflated by the robot radius,
+    between cell centres (exact A*, not the planner's weighted one)."""
+    planning = grid.inflate(radius)
+    cells = grid_path(planning, int(planning.cell_of(*start)), int(planning.cell_of(*goal)))
+    rows, cols = np.divmod(np.asarray(cells), grid.width)
+    return float(np.hypot(np.diff(rows), np.diff(cols)).sum() * grid.cell_size)
+
+
 def check(yaml: Path, result_json: Path, radius: float) -> dict:
     tool = SHARED / "tools" / "check_path.py"
     run = subprocess.run(
@@ -122,6 +139,7 @@ def check(yaml: Path, result_json: Path, radius: float) -> dict:
 
 def summarise(rows: list[dict]) -> dict:
     times = sorted(r["time"] for r in rows)
+    cpu = sorted(r["cpu"] for r in rows)
     true = sum(r["claims"] and r["ok"] for r in rows)
     false = sum(r["claims"] and not r["ok"] for r in rows)
     feasible = [r for r in rows if r["claims"] and r["ok"]] or rows
@@ -135,6 +153,7 @@ def summarise(rows: list[dict]) -> dict:
         "false": false,
         "median_s": statistics.median(times),
         "p95_s": times[min(len(times) - 1, math.ceil(0.95 * len(times)) - 1)],
+        "median_cpu": statistics.median(cpu),
         "length_ratio": median("ratio"),
         "kappa": median("kappa"),
         "dkappa_ds": median("dkappa_ds"),
@@ -169,6 +188,13 @@ def main() -> None:
         for pair in sets["random 16x16"]:
             grids.setdefault(pair.yaml, load(pair.yaml))
     methods = [m for m in args.methods.split(",") if m]
+    shortest = {
+        (pair.name, pair.start, pair.goal): shortest_grid_length(
+            grids[pair.yaml], pair.start, pair.goal, pair.radius
+        )
+        for pairs in sets.values()
+        for pair in pairs
+    }
     rows: list[dict] = []
     pool = ThreadPoolExecutor(max_workers=2)
     pending = []
@@ -179,9 +205,9 @@ def main() -> None:
                 settings = replace(
                     PlanSettings(seed=args.seed, method=method), inflation_radius=pair.radius
                 )
-                started = time.perf_counter()
+                started, cpu = time.perf_counter(), time.process_time()
                 result = plan(grid, pair.start, pair.goal, settings)
-                elapsed = time.perf_counter() - started
+                elapsed, cpu = time.perf_counter() - started, time.process_time() - cpu
                 request = PlanRequest.model_validate(
                     {
                         "map": {"builtin": "paper_fig3"},
@@ -204,7 +230,8 @@ def main() -> None:
                     "goal": pair.goal,
                     "claims": result.feasible,
                     "time": elapsed,
-                    "ratio": result.cost["length"] / max(result.grid_length, 1e-12),
+                    "cpu": cpu,
+                    "ratio": result.cost["length"] / shortest[(pair.name, pair.start, pair.goal)],
                     "kappa": result.max_curvature,
                     "dkappa_ds": float(np.nanmax(np.abs(result.curvature_derivative_ds))),
                     "jump_kappa": 0.0
@@ -225,10 +252,10 @@ def main() -> None:
     print(f"seed {args.seed}, robot radius {args.radius} m on the real maps, 0 on the random ones")
     print(
         "| map set | method | truly feasible | false claims | median plan | p95 plan "
-        "| length / grid path | max abs kappa | max abs dkappa/ds "
+        "| median CPU | length / shortest grid path | max abs kappa | max abs dkappa/ds "
         "| max joint jump kappa, dkappa/ds | composite used |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for set_name in sets:
         for method in methods:
             s = summarise(
@@ -238,6 +265,7 @@ def main() -> None:
             print(
                 f"| {set_name} | {method} | {s['true']}/{s['n']} = {share:.0f} % "
                 f"| {s['false']} | {s['median_s']:.3f} s | {s['p95_s']:.3f} s "
+                f"| {s['median_cpu']:.3f} s "
                 f"| {s['length_ratio']:.3f} | {s['kappa']:.3g} | {s['dkappa_ds']:.3g} "
                 f"| {s['jump_kappa']:.1e}, {s['jump_dkappa']:.1e} | {s['composite']}/{s['n']} |"
             )
