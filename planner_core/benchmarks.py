@@ -22,29 +22,54 @@ def sphere(x: FloatArray) -> FloatArray:
 
 
 def rosenbrock(x: FloatArray) -> FloatArray:
-    """Eq. 21: ``sum_{i<D} 100 (x_{i+1} - x_i^2)^2 + (x_i - 1)^2``."""
+    """Eq. 21: ``sum_{i<D} 100 (x_{i+1} - x_i^2)^2 + (x_i - 1)^2``.
+
+    Computed in place in three temporaries, with the operations of
+    ``(100 * ridge * ridge + valley * valley).sum(-1)`` in the same order.
+    """
     head, tail = x[..., :-1], x[..., 1:]
-    ridge = tail - head * head
+    ridge = head * head
+    np.subtract(tail, ridge, out=ridge)
     valley = head - 1.0
-    return (100.0 * ridge * ridge + valley * valley).sum(axis=-1)
+    total = ridge * 100.0
+    total *= ridge
+    valley *= valley
+    total += valley
+    return total.sum(axis=-1)
 
 
 def penalized_1(x: FloatArray) -> FloatArray:
     """Eq. 22, Penalized I, with ``y_i = 1 + (x_i + 1) / 4`` and the boundary penalty ``u``.
 
     ``u(x) = 100 (|x| - 10)^4`` outside ``[-10, 10]`` (the spec's table; written with two
-    squarings, which is about 100 times cheaper than a fourth power in numpy).
+    squarings, which is about 100 times cheaper than a fourth power in numpy). When every
+    ``|x_i| <= 10`` the penalty sum is exactly 0.0 and adding it changes nothing (the body is
+    never -0.0), so it is skipped. Temporaries are reused in place, in the same operation order.
     """
     dimension = x.shape[-1]
-    y = 1.0 + (x + 1.0) / 4.0
-    sin_sq = np.sin(np.pi * y) ** 2
-    ym1 = y - 1.0
+    y = x + 1.0
+    y /= 4.0
+    y += 1.0
+    sin_sq = np.multiply(y, np.pi)
+    np.sin(sin_sq, out=sin_sq)
+    np.square(sin_sq, out=sin_sq)
+    ym1 = np.subtract(y, 1.0, out=y)
     body = 10.0 * sin_sq[..., 0]
-    body = body + (ym1[..., :-1] ** 2 * (1.0 + 10.0 * sin_sq[..., 1:])).sum(axis=-1)
+    weight = 10.0 * sin_sq[..., 1:]
+    weight += 1.0
+    inner = np.square(ym1[..., :-1])
+    inner *= weight
+    body = body + inner.sum(axis=-1)
     body = body + ym1[..., -1] ** 2
-    excess = np.maximum(np.abs(x) - 10.0, 0.0)
-    excess_sq = excess * excess
-    return np.pi / dimension * body + 100.0 * (excess_sq * excess_sq).sum(axis=-1)
+    value = np.pi / dimension * body
+    excess = np.abs(x)
+    if not excess.max() <= 10.0:
+        excess -= 10.0
+        np.maximum(excess, 0.0, out=excess)
+        np.square(excess, out=excess)
+        np.square(excess, out=excess)
+        value = value + 100.0 * excess.sum(axis=-1)
+    return value
 
 
 def schwefel_2_21(x: FloatArray) -> FloatArray:
