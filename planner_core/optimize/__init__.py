@@ -16,6 +16,7 @@ from planner_core.optimize.algorithms import (
 )
 from planner_core.optimize.result import IterationInfo, OptimizeResult
 from planner_core.optimize.swarm import (
+    RANDOM_BLOCK_NUMBERS,
     Callback,
     Objective,
     evolutionary_factor,
@@ -40,10 +41,16 @@ __all__ = [
 
 
 def memory_per_repetition(algorithm: str, swarm_size: int, dimension: int, iterations: int) -> int:
-    """Approximate bytes one repetition of ``algorithm`` keeps (delayed PSOs store histories)."""
-    base = 16 * swarm_size * dimension * 8
+    """Approximate bytes one repetition of ``algorithm`` keeps (delayed PSOs keep histories).
+
+    Counts the swarm's arrays and its block of random numbers. The delayed PSOs also store a
+    row index per particle and iteration, and a log of the pbest positions that changed; the
+    log is budgeted at a quarter of a pbest copy per iteration (the paper's functions change
+    2-23 % of the pbests per iteration; it is at most one copy per iteration).
+    """
+    base = (24 * swarm_size * dimension + RANDOM_BLOCK_NUMBERS) * 8
     if algorithm in ("sdpso", "mdpso"):
-        base += (iterations + 1) * (swarm_size + 1) * dimension * 8
+        base += (iterations + 1) * ((swarm_size + 1) * 8 + swarm_size * dimension * 2)
     return base
 
 

@@ -25,7 +25,12 @@ COMMON_DEFAULTS: dict[str, Any] = {"velocity_clamp": 0.2, "bound_handling": "cli
 
 
 class VelocityRule(Protocol):
-    """What the shared loop asks of an algorithm."""
+    """What the shared loop asks of an algorithm.
+
+    ``velocity`` returns the new velocity in an array the rule owns and that is not
+    ``swarm.velocity``; the loop clamps it in place and makes it ``swarm.velocity``. ``record``
+    runs after the pbest/gbest update of every iteration.
+    """
 
     random_planes: int
 
@@ -34,8 +39,6 @@ class VelocityRule(Protocol):
     def velocity(
         self, swarm: Swarm, options: dict[str, Any], k: int, kmax: int, random: FloatArray
     ) -> FloatArray: ...
-
-    def commit_velocity(self, swarm: Swarm, velocity: FloatArray, k: int) -> None: ...
 
     def record(self, swarm: Swarm, k: int) -> None: ...
 
@@ -68,17 +71,35 @@ def _attraction(
     c2: FloatArray | float,
     r1: FloatArray,
     r2: FloatArray,
+    out: FloatArray,
     pbest: FloatArray | None = None,
     gbest: FloatArray | None = None,
 ) -> FloatArray:
-    """``c1 r1 (pbest - x) + c2 r2 (gbest - x)`` (the last two terms of Eqs. 11 and 13)."""
+    """``c1 r1 (pbest - x) + c2 r2 (gbest - x)`` into ``out`` (the last two terms of Eqs. 11, 13).
+
+    The operations are those of ``(r1 * (p - x)) * c1 + (c2 * r2) * (g - x)``, one at a time.
+    """
     x = swarm.position
     personal = swarm.pbest_position if pbest is None else pbest
     social = swarm.gbest_position[:, None, :] if gbest is None else gbest
-    out = r1 * (personal - x)
-    out *= c1
-    out += c2 * r2 * (social - x)
-    return out
+    np.subtract(personal, x, out=out)
+    np.multiply(r1, out, out=out)
+    np.multiply(out, c1, out=out)
+    term = swarm.scratch.get("term", x.shape)
+    difference = swarm.scratch.get("difference", x.shape)
+    np.multiply(r2, c2, out=term)
+    np.subtract(social, x, out=difference)
+    np.multiply(term, difference, out=term)
+    return np.add(out, term, out=out)
+
+
+def _add_scaled(
+    swarm: Swarm, out: FloatArray, weight: FloatArray | float, values: FloatArray
+) -> None:
+    """``out += weight * values`` through the scratch term buffer."""
+    term = swarm.scratch.get("term", out.shape)
+    np.multiply(values, weight, out=term)
+    np.add(out, term, out=out)
 
 
 def _per_repetition(values: NDArray[Any]) -> NDArray[Any]:
@@ -86,18 +107,20 @@ def _per_repetition(values: NDArray[Any]) -> NDArray[Any]:
 
 
 class _Stateless:
-    """Defaults for rules without extra state."""
+    """Defaults for rules without extra state; the new velocity alternates between two buffers."""
 
     random_planes = 2
 
     def initialise(self, swarm: Swarm, options: dict[str, Any], iterations: int) -> None:
         return None
 
-    def commit_velocity(self, swarm: Swarm, velocity: FloatArray, k: int) -> None:
-        return None
-
     def record(self, swarm: Swarm, k: int) -> None:
         return None
+
+    @staticmethod
+    def output(swarm: Swarm, k: int) -> FloatArray:
+        """The buffer for iteration ``k``'s velocity (never the current ``swarm.velocity``)."""
+        return swarm.scratch.get(("velocity_even", "velocity_odd")[k % 2], swarm.position.shape)
 
 
 class InertiaPSO(_Stateless):
@@ -113,8 +136,8 @@ class InertiaPSO(_Stateless):
         w = linear_schedule(options["w_start"], options["w_end"], k, kmax)
         c1 = linear_schedule(options["c1_start"], options["c1_end"], k, kmax)
         c2 = linear_schedule(options["c2_start"], options["c2_end"], k, kmax)
-        out = _attraction(swarm, c1, c2, random[:, 0], random[:, 1])
-        out += w * swarm.velocity
+        out = _attraction(swarm, c1, c2, random[:, 0], random[:, 1], self.output(swarm, k))
+        _add_scaled(swarm, out, w, swarm.velocity)
         return out
 
 
@@ -125,40 +148,48 @@ class FractionalPSO(_Stateless):
     plus the attraction terms. With ``adaptive`` the order follows Eq. 17,
     ``alpha = alpha_start - sigmoid(E_f) * k / kmax`` with ``E_f`` from Eq. 18, and ``c1``,
     ``c2`` follow Eqs. 15-16; otherwise alpha, c1 and c2 are the constants of FOPSO.
+
+    The history is a ring of five velocity buffers: iteration ``k`` reads ``v^k .. v^(k-3)``
+    from slots ``k .. k-3`` (mod 5) and writes its velocity straight into slot ``k + 1``.
     """
 
     def __init__(self, adaptive: bool) -> None:
         self.adaptive = adaptive
 
     def initialise(self, swarm: Swarm, options: dict[str, Any], iterations: int) -> None:
-        swarm.state["velocity_history"] = np.zeros((4, *swarm.position.shape))
-        swarm.state["alpha"] = np.full(swarm.position.shape[0], np.nan)
-        swarm.state["evolutionary_factor"] = np.full(swarm.position.shape[0], np.nan)
+        repetitions = swarm.position.shape[0]
+        swarm.state["velocity_history"] = np.zeros((5, *swarm.position.shape))
+        swarm.state["evolutionary_factor"] = np.full(repetitions, np.nan)
+        if self.adaptive:
+            swarm.state["alpha"] = np.full(repetitions, np.nan)
+        else:
+            alpha = np.full(repetitions, float(options["alpha"]))
+            swarm.state["alpha"] = alpha
+            weights = fractional_coefficients(alpha[:1], options["fractional_coefficients"])
+            swarm.state["weights"] = [float(w) for w in weights[:, 0]]
 
     def velocity(
         self, swarm: Swarm, options: dict[str, Any], k: int, kmax: int, random: FloatArray
     ) -> FloatArray:
-        repetitions = swarm.position.shape[0]
+        history = swarm.state["velocity_history"]
+        out = history[(k + 1) % 5]
         if self.adaptive:
-            factor = evolutionary_factor(swarm.position, swarm.gbest_index)
+            factor = evolutionary_factor(swarm.position, swarm.gbest_index, swarm.scratch)
             sigmoid = 1.0 / (1.0 + np.exp(-factor))
             alpha = options["alpha_start"] - sigmoid * (k / kmax)
             c1 = linear_schedule(options["c1_start"], options["c1_end"], k, kmax)
             c2 = linear_schedule(options["c2_start"], options["c2_end"], k, kmax)
             swarm.state["evolutionary_factor"] = factor
+            swarm.state["alpha"] = alpha
+            weights = fractional_coefficients(alpha, options["fractional_coefficients"])
+            _attraction(swarm, c1, c2, random[:, 0], random[:, 1], out)
+            for lag in range(4):
+                _add_scaled(swarm, out, _per_repetition(weights[lag]), history[(k - lag) % 5])
         else:
-            alpha = np.full(repetitions, float(options["alpha"]))
-            c1, c2 = options["c1"], options["c2"]
-        swarm.state["alpha"] = alpha
-        weights = fractional_coefficients(alpha, options["fractional_coefficients"])
-        history = swarm.state["velocity_history"]
-        out = _attraction(swarm, c1, c2, random[:, 0], random[:, 1])
-        for lag in range(4):
-            out += _per_repetition(weights[lag]) * history[(k - lag) % 4]
+            _attraction(swarm, options["c1"], options["c2"], random[:, 0], random[:, 1], out)
+            for lag, weight in enumerate(swarm.state["weights"]):
+                _add_scaled(swarm, out, weight, history[(k - lag) % 5])
         return out
-
-    def commit_velocity(self, swarm: Swarm, velocity: FloatArray, k: int) -> None:
-        swarm.state["velocity_history"][(k + 1) % 4] = velocity
 
 
 def _state_from_factor(factor: FloatArray) -> NDArray[np.int64]:
@@ -166,41 +197,91 @@ def _state_from_factor(factor: FloatArray) -> NDArray[np.int64]:
     return np.minimum(np.floor(factor * 4.0).astype(np.int64), 3) + 1
 
 
+# Indexed by the evolutionary state (1..4): exploitation (2) and jumping-out (4) delay pbest,
+# exploration (3) and jumping-out (4) delay gbest.
+_DELAYS_PBEST = np.array([False, False, True, False, True])
+_DELAYS_GBEST = np.array([False, False, False, True, True])
+_NEGATIVE_ZERO = np.iinfo(np.int64).min  # the bits of -0.0 read as an int64: the smallest one
+
+
 class _Delayed(_Stateless):
-    """Stores every iteration's pbest and gbest, for the delayed terms of SDPSO and MDPSO."""
+    """The pbest/gbest histories behind the delayed terms of SDPSO and MDPSO.
+
+    A pbest changes only when its particle improves (2-23 % of the particles per iteration in
+    the paper's protocol), so instead of a copy of every pbest at every iteration the rule keeps
+    a log of pbest positions, appended to when one changes, and per iteration the log row of
+    each particle's pbest (``pbest_rows``, ``(kmax + 1, R * S)``) and of each repetition's gbest
+    (``gbest_rows``, ``(kmax + 1, R)``). ``p_i(t)`` is then ``log[pbest_rows[t, i]]``, the very
+    position stored at the time, so the delayed terms see the same values as with full copies.
+    The delayed positions are gathered only for the repetitions whose state uses them (the
+    convergence state, most iterations, delays nothing).
+    """
 
     def initialise(self, swarm: Swarm, options: dict[str, Any], iterations: int) -> None:
         repetitions, swarm_size, dimension = swarm.position.shape
-        pbest = np.empty((iterations + 1, repetitions, swarm_size, dimension))
-        gbest = np.empty((iterations + 1, repetitions, dimension))
-        pbest[0] = swarm.pbest_position
-        gbest[0] = swarm.gbest_position
-        swarm.state.update(pbest_history=pbest, gbest_history=gbest)
-        swarm.state["evolutionary_state"] = np.zeros(repetitions, dtype=np.int64)
+        particles = repetitions * swarm_size
+        log = np.empty((particles * min(iterations + 1, 8), dimension))
+        log[:particles] = swarm.pbest_position.reshape(particles, dimension)
+        row_type = np.int32 if particles * (iterations + 1) <= np.iinfo(np.int32).max else np.int64
+        current = np.arange(particles, dtype=row_type)
+        pbest_rows = np.empty((iterations + 1, particles), dtype=row_type)
+        gbest_rows = np.empty((iterations + 1, repetitions), dtype=row_type)
+        owners = np.arange(repetitions) * swarm_size
+        pbest_rows[0] = current
+        gbest_rows[0] = current[owners + swarm.gbest_index]
+        swarm.state.update(
+            pbest_log=log,
+            pbest_log_size=particles,
+            pbest_current=current,
+            pbest_rows=pbest_rows,
+            gbest_rows=gbest_rows,
+            owners=owners,
+            evolutionary_state=np.zeros(repetitions, dtype=np.int64),
+        )
 
     @staticmethod
     def evolutionary_state(swarm: Swarm) -> tuple[FloatArray, NDArray[np.int64]]:
         """E_f (Eq. 18) and the state it selects, 1 convergence .. 4 jumping-out (recorded)."""
-        factor = evolutionary_factor(swarm.position, swarm.gbest_index)
+        factor = evolutionary_factor(swarm.position, swarm.gbest_index, swarm.scratch)
         state = _state_from_factor(factor)
         swarm.state["evolutionary_state"] = state
         return factor, state
 
     def record(self, swarm: Swarm, k: int) -> None:
-        swarm.state["pbest_history"][k + 1] = swarm.pbest_position
-        swarm.state["gbest_history"][k + 1] = swarm.gbest_position
+        state = swarm.state
+        log, size, current = state["pbest_log"], state["pbest_log_size"], state["pbest_current"]
+        improved = swarm.improved
+        end = size + improved.size
+        if end > log.shape[0]:
+            grown = np.empty((max(end, 2 * log.shape[0]), log.shape[1]))
+            grown[:size] = log[:size]
+            log = state["pbest_log"] = grown
+        log[size:end] = swarm.pbest_position.reshape(-1, log.shape[1])[improved]
+        current[improved] = np.arange(size, end)
+        state["pbest_log_size"] = end
+        state["pbest_rows"][k + 1] = current
+        state["gbest_rows"][k + 1] = current[state["owners"] + swarm.gbest_index]
 
     @staticmethod
-    def delayed(swarm: Swarm, k: int, uniform: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """``p_i(k - tau_i)`` and ``p_g(k - tau_g)`` with tau uniform on {0..k} per particle."""
-        repetitions, swarm_size, _ = swarm.position.shape
+    def delays(k: int, uniform: FloatArray) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        """The iterations ``k - tau_i`` and ``k - tau_g``, tau uniform on {0..k} per particle."""
         tau_i = np.minimum(np.floor(uniform[..., 0] * (k + 1)), k).astype(np.int64)
         tau_g = np.minimum(np.floor(uniform[..., 1] * (k + 1)), k).astype(np.int64)
-        rows = np.arange(repetitions)[:, None]
-        particles = np.arange(swarm_size)[None, :]
-        pbest = swarm.state["pbest_history"][k - tau_i, rows, particles]
-        gbest = swarm.state["gbest_history"][k - tau_g, rows]
-        return pbest, gbest
+        return k - tau_i, k - tau_g
+
+    @staticmethod
+    def delayed_pbest(swarm: Swarm, when: NDArray[np.int64], reps: NDArray[np.intp]) -> FloatArray:
+        """``p_i(when)`` for the repetitions ``reps``, shape ``(len(reps), S, D)``."""
+        swarm_size = swarm.position.shape[1]
+        particles = swarm.state["owners"][reps][:, None] + np.arange(swarm_size)
+        rows = swarm.state["pbest_rows"][when[reps], particles]
+        return swarm.state["pbest_log"][rows]
+
+    @staticmethod
+    def delayed_gbest(swarm: Swarm, when: NDArray[np.int64], reps: NDArray[np.intp]) -> FloatArray:
+        """``p_g(when)`` for each particle of the repetitions ``reps``, ``(len(reps), S, D)``."""
+        rows = swarm.state["gbest_rows"][when[reps], reps[:, None]]
+        return swarm.state["pbest_log"][rows]
 
 
 class SwitchingDelayedPSO(_Delayed):
@@ -221,13 +302,21 @@ class SwitchingDelayedPSO(_Delayed):
         c1 = _per_repetition(table[state - 1, 0])
         c2 = _per_repetition(table[state - 1, 1])
         w = _per_repetition(1.0 / (1.0 + 1.5 * np.exp(-2.6 * factor)))
-        delayed_pbest, delayed_gbest = self.delayed(swarm, k, random[:, 2])
-        use_p = _per_repetition(np.isin(state, (2, 4)))
-        use_g = _per_repetition(np.isin(state, (3, 4)))
-        pbest = np.where(use_p, delayed_pbest, swarm.pbest_position)
-        gbest = np.where(use_g, delayed_gbest, swarm.gbest_position[:, None, :])
-        out = _attraction(swarm, c1, c2, random[:, 0], random[:, 1], pbest, gbest)
-        out += w * swarm.velocity
+        when_i, when_g = self.delays(k, random[:, 2])
+        pbest = gbest = None
+        reps = np.flatnonzero(_DELAYS_PBEST[state])
+        if reps.size:
+            pbest = swarm.scratch.get("selected_pbest", swarm.position.shape)
+            np.copyto(pbest, swarm.pbest_position)
+            pbest[reps] = self.delayed_pbest(swarm, when_i, reps)
+        reps = np.flatnonzero(_DELAYS_GBEST[state])
+        if reps.size:
+            gbest = swarm.scratch.get("selected_gbest", swarm.position.shape)
+            np.copyto(gbest, swarm.gbest_position[:, None, :])
+            gbest[reps] = self.delayed_gbest(swarm, when_g, reps)
+        out = self.output(swarm, k)
+        _attraction(swarm, c1, c2, random[:, 0], random[:, 1], out, pbest, gbest)
+        _add_scaled(swarm, out, w, swarm.velocity)
         return out
 
 
@@ -248,15 +337,40 @@ class MultimodalDelayedPSO(_Delayed):
         w = linear_schedule(options["w_start"], options["w_end"], k, kmax)
         c1 = linear_schedule(options["c1_start"], options["c1_end"], k, kmax)
         c2 = linear_schedule(options["c2_start"], options["c2_end"], k, kmax)
-        m_i = _per_repetition(np.where(np.isin(state, (2, 4)), factor, 0.0))
-        m_g = _per_repetition(np.where(np.isin(state, (3, 4)), factor, 0.0))
-        delayed_pbest, delayed_gbest = self.delayed(swarm, k, random[:, 4])
-        out = _attraction(swarm, c1, c2, random[:, 0], random[:, 1])
-        out += w * swarm.velocity
-        x = swarm.position
-        out += m_i * c1 * random[:, 2] * (delayed_pbest - x)
-        out += m_g * c2 * random[:, 3] * (delayed_gbest - x)
+        m_i = np.where(_DELAYS_PBEST[state], factor, 0.0)
+        m_g = np.where(_DELAYS_GBEST[state], factor, 0.0)
+        when_i, when_g = self.delays(k, random[:, 4])
+        out = _attraction(swarm, c1, c2, random[:, 0], random[:, 1], self.output(swarm, k))
+        _add_scaled(swarm, out, w, swarm.velocity)
+        self.add_delayed(swarm, out, m_i * c1, random[:, 2], self.delayed_pbest, when_i)
+        self.add_delayed(swarm, out, m_g * c2, random[:, 3], self.delayed_gbest, when_g)
         return out
+
+    @staticmethod
+    def add_delayed(
+        swarm: Swarm,
+        out: FloatArray,
+        scale: FloatArray,
+        uniform: FloatArray,
+        delayed: Any,
+        when: NDArray[np.int64],
+    ) -> None:
+        """``out += scale * r * (p(when) - x)``, computed only where ``scale`` is not zero.
+
+        Where ``scale`` is zero the term is a signed zero (positions are finite), which leaves
+        ``out`` unchanged unless ``out`` holds -0.0 (``-0.0 + 0.0 = +0.0``); then every
+        repetition gets the term, so the result is the same bit for bit either way.
+        """
+        repetitions = out.shape[0]
+        reps = np.flatnonzero(scale)
+        if reps.size < repetitions and out.view(np.int64).min() == _NEGATIVE_ZERO:
+            reps = np.arange(repetitions)
+        if reps.size == 0:
+            return
+        x = swarm.position[reps]
+        term = _per_repetition(scale[reps]) * uniform[reps]
+        term *= delayed(swarm, when, reps) - x
+        out[reps] += term
 
 
 @dataclass(frozen=True)

@@ -21,18 +21,48 @@ from numpy.typing import NDArray
 
 from planner_core.optimize.result import IterationInfo, OptimizeResult, Status
 
-__all__ = ["Swarm", "evolutionary_factor", "mean_distances", "resolve_seed", "run_swarm"]
+__all__ = [
+    "Scratch",
+    "Swarm",
+    "evolutionary_factor",
+    "mean_distances",
+    "resolve_seed",
+    "run_swarm",
+]
 
 FloatArray = NDArray[np.float64]
 Objective = Callable[[FloatArray], FloatArray]
 Callback = Callable[[IterationInfo], bool | None]
 
-_BLOCK_NUMBERS = 1 << 16
+RANDOM_BLOCK_NUMBERS = 1 << 16
+
+
+class Scratch:
+    """Named work arrays, allocated on first use and reused by every later iteration.
+
+    Fresh temporaries of a batched swarm (160 kB at R = 50, S = D = 20) cost more to allocate
+    and fault in than the arithmetic on them; reusing buffers (``out=``) keeps every value and
+    every operation the same.
+    """
+
+    def __init__(self) -> None:
+        self._arrays: dict[str, NDArray[Any]] = {}
+
+    def get(self, name: str, shape: tuple[int, ...], dtype: type = np.float64) -> NDArray[Any]:
+        """The array called ``name`` with this shape and dtype (its contents are stale)."""
+        array = self._arrays.get(name)
+        if array is None or array.shape != shape or array.dtype != dtype:
+            array = self._arrays[name] = np.empty(shape, dtype)
+        return array
 
 
 @dataclass
 class Swarm:
-    """The state of R independent swarms of S particles in D dimensions."""
+    """The state of R independent swarms of S particles in D dimensions.
+
+    ``improved`` holds the flat indices ``r * S + i`` of the particles whose pbest changed in
+    the last iteration.
+    """
 
     position: FloatArray
     velocity: FloatArray
@@ -41,41 +71,56 @@ class Swarm:
     gbest_position: FloatArray
     gbest_cost: FloatArray
     gbest_index: NDArray[np.int64]
+    improved: NDArray[np.intp] = field(default_factory=lambda: np.empty(0, np.intp))
     state: dict[str, Any] = field(default_factory=dict)
+    scratch: Scratch = field(default_factory=Scratch)
 
 
-def mean_distances(position: FloatArray) -> FloatArray:
+def mean_distances(position: FloatArray, scratch: Scratch | None = None) -> FloatArray:
     """Eq. 19: mean Euclidean distance from each particle to the others, shape ``(R, S)``.
 
     Uses the Gram matrix of the positions centred on the swarm mean, so one batched matrix
     product serves all repetitions and centring keeps the result accurate when the swarm has
-    collapsed far from the origin.
+    collapsed far from the origin. With ``scratch`` the result and every temporary live in
+    its buffers (the result is overwritten by the next call).
     """
-    count = position.shape[-2]
-    centred = position - position.mean(axis=-2, keepdims=True)
-    gram = centred @ np.swapaxes(centred, -1, -2)
-    norms = np.einsum("...ii->...i", gram)
-    squared = norms[..., :, None] + norms[..., None, :] - 2.0 * gram
+    work = Scratch() if scratch is None else scratch
+    batch, (count, dimension) = position.shape[:-2], position.shape[-2:]
+    mean = work.get("distance_mean", (*batch, 1, dimension))
+    np.mean(position, axis=-2, keepdims=True, out=mean)
+    centred = np.subtract(position, mean, out=work.get("distance_centred", position.shape))
+    gram = work.get("distance_gram", (*batch, count, count))
+    np.matmul(centred, np.swapaxes(centred, -1, -2), out=gram)
+    norms = np.diagonal(gram, axis1=-2, axis2=-1)
+    squared = work.get("distance_squared", gram.shape)
+    np.add(norms[..., :, None], norms[..., None, :], out=squared)
+    np.multiply(gram, 2.0, out=gram)
+    np.subtract(squared, gram, out=squared)
     np.maximum(squared, 0.0, out=squared)
-    diagonal = np.arange(count)
-    squared[..., diagonal, diagonal] = 0.0
-    return np.sqrt(squared).sum(axis=-1) / (count - 1)
+    squared.reshape(*batch, count * count)[..., :: count + 1] = 0.0
+    np.sqrt(squared, out=squared)
+    distances = np.add.reduce(squared, axis=-1, out=work.get("distances", (*batch, count)))
+    np.true_divide(distances, count - 1, out=distances)
+    return distances
 
 
-def evolutionary_factor(position: FloatArray, best_index: NDArray[np.int64]) -> FloatArray:
+def evolutionary_factor(
+    position: FloatArray, best_index: NDArray[np.int64], scratch: Scratch | None = None
+) -> FloatArray:
     """Eq. 18: ``E_f = (d_gb - d_min) / (d_max - d_min)`` per repetition, in [0, 1].
 
     ``d_gb`` is the mean distance (Eq. 19) of the particle that owns the global best
     (``best_index``), at its current position; ``E_f = 0`` when all distances are equal.
     """
-    distances = mean_distances(position)
+    distances = mean_distances(position, scratch)
     d_min = distances.min(axis=-1)
     d_max = distances.max(axis=-1)
-    d_gb = np.take_along_axis(distances, best_index[:, None], axis=-1)[:, 0]
+    d_gb = distances[np.arange(distances.shape[0]), best_index]
     spread = d_max - d_min
-    with np.errstate(divide="ignore", invalid="ignore"):
-        factor = np.where(spread > 0, (d_gb - d_min) / spread, 0.0)
-    return np.clip(factor, 0.0, 1.0)
+    factor = np.zeros_like(spread)
+    np.divide(d_gb - d_min, spread, out=factor, where=spread > 0)
+    np.maximum(factor, 0.0, out=factor)
+    return np.minimum(factor, 1.0, out=factor)
 
 
 def resolve_seed(seed: int | np.random.SeedSequence | None) -> np.random.SeedSequence:
@@ -92,7 +137,7 @@ class _RandomBlocks:
         self.generators = generators
         self.shape = shape
         per_iteration = int(np.prod(shape)) if shape else 0
-        self.block = max(1, _BLOCK_NUMBERS // max(per_iteration, 1))
+        self.block = max(1, RANDOM_BLOCK_NUMBERS // max(per_iteration, 1))
         self.buffer = np.empty((len(generators), self.block, *shape))
         self.used = self.block
         self.available = self.block
@@ -126,7 +171,9 @@ def run_swarm(
 
     Order per iteration (spec section 1.3): the algorithm's velocity rule, velocity clamp
     ``|v| <= velocity_clamp * (upper - lower)``, position update (Eqs. 12/14), bound handling,
-    evaluation, synchronous pbest/gbest update.
+    evaluation, synchronous pbest/gbest update. Swarm arrays are updated in place; the bounds
+    are expanded to full ``(R, S, D)`` arrays once, so that the clamps run over contiguous
+    memory instead of broadcasting a ``(D,)`` row.
     """
     started = time.perf_counter()
     repetitions = len(generators)
@@ -148,32 +195,42 @@ def run_swarm(
     algorithm.initialise(swarm, options, iterations)
     clamp = options.get("velocity_clamp")
     vmax = None if clamp is None else float(clamp) * span
+    shape = position.shape
+    vmax_full = None if vmax is None else np.broadcast_to(vmax, shape).copy()
+    vmin_full = None if vmax is None else np.broadcast_to(-vmax, shape).copy()
+    lower_full = np.broadcast_to(lower, shape).copy()
+    upper_full = np.broadcast_to(upper, shape).copy()
     reflect = options.get("bound_handling", "clip") == "reflect"
     random = _RandomBlocks(generators, (algorithm.random_planes, swarm_size, dimension))
     history = np.empty((repetitions, iterations + 1))
     history[:, 0] = swarm.gbest_cost
+    flat_position = position.reshape(-1, dimension)
+    flat_pbest = swarm.pbest_position.reshape(-1, dimension)
+    flat_pbest_cost = swarm.pbest_cost.reshape(-1)
+    better = np.empty(swarm.pbest_cost.shape, dtype=bool)
     status: Status = "succeeded"
     message = f"completed {iterations} iterations"
     done = 0
     for k in range(iterations):
         velocity = algorithm.velocity(swarm, options, k, iterations, random.next(iterations - k))
-        if vmax is not None:
-            np.minimum(velocity, vmax, out=velocity)
-            np.maximum(velocity, -vmax, out=velocity)
-        algorithm.commit_velocity(swarm, velocity, k)
+        if vmax_full is not None and vmin_full is not None:
+            np.minimum(velocity, vmax_full, out=velocity)
+            np.maximum(velocity, vmin_full, out=velocity)
         swarm.velocity = velocity
-        swarm.position += velocity
+        position += velocity
         if reflect:
-            over = swarm.position > upper
-            under = swarm.position < lower
-            swarm.position[over] = (2.0 * upper - swarm.position)[over]
-            swarm.position[under] = (2.0 * lower - swarm.position)[under]
-        np.maximum(swarm.position, lower, out=swarm.position)
-        np.minimum(swarm.position, upper, out=swarm.position)
-        cost = _evaluate(objective, swarm.position)
-        improved = cost < swarm.pbest_cost
-        swarm.pbest_cost = np.where(improved, cost, swarm.pbest_cost)
-        swarm.pbest_position = np.where(improved[..., None], swarm.position, swarm.pbest_position)
+            over = position > upper
+            under = position < lower
+            position[over] = (2.0 * upper - position)[over]
+            position[under] = (2.0 * lower - position)[under]
+        np.maximum(position, lower_full, out=position)
+        np.minimum(position, upper_full, out=position)
+        cost = _evaluate(objective, position)
+        np.less(cost, swarm.pbest_cost, out=better)
+        improved = np.flatnonzero(better)
+        flat_pbest_cost[improved] = cost.reshape(-1)[improved]
+        flat_pbest[improved] = flat_position[improved]
+        swarm.improved = improved
         swarm.gbest_index = np.argmin(swarm.pbest_cost, axis=-1)
         swarm.gbest_cost = swarm.pbest_cost[rows, swarm.gbest_index]
         swarm.gbest_position = swarm.pbest_position[rows, swarm.gbest_index]
