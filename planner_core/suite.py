@@ -198,13 +198,18 @@ def run_cell(
     status = "succeeded"
     for number, seeds in enumerate(chunks):
 
-        def callback(info: IterationInfo, number: int = number) -> bool | None:
-            if progress is None:
-                return None
-            report = CellProgress(
-                spec.algorithm, spec.function, info.iteration, info.iterations, number, len(chunks)
+        def report(info: IterationInfo, number: int = number) -> bool | None:
+            assert progress is not None
+            return progress(
+                CellProgress(
+                    spec.algorithm,
+                    spec.function,
+                    info.iteration,
+                    info.iterations,
+                    number,
+                    len(chunks),
+                )
             )
-            return progress(report)
 
         result = minimize(
             bench.function,
@@ -214,7 +219,7 @@ def run_cell(
             iterations=spec.iterations,
             seed=seeds,
             options=spec.options,
-            callback=callback,
+            callback=None if progress is None else report,
             repetitions=len(seeds),
         )
         finals.append(np.atleast_1d(result.fun))
