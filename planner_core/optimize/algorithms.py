@@ -9,6 +9,7 @@ range, default 0.2, None for no clamp) and ``bound_handling`` (``"clip"`` or ``"
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -201,6 +202,7 @@ def _state_from_factor(factor: FloatArray) -> NDArray[np.int64]:
 # exploration (3) and jumping-out (4) delay gbest.
 _DELAYS_PBEST = np.array([False, False, True, False, True])
 _DELAYS_GBEST = np.array([False, False, False, True, True])
+Delayed = Callable[[Swarm, int, FloatArray, NDArray[np.intp]], FloatArray]
 _NEGATIVE_ZERO = np.iinfo(np.int64).min  # the bits of -0.0 read as an int64: the smallest one
 
 
@@ -263,25 +265,33 @@ class _Delayed(_Stateless):
         state["gbest_rows"][k + 1] = current[state["owners"] + swarm.gbest_index]
 
     @staticmethod
-    def delays(k: int, uniform: FloatArray) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-        """The iterations ``k - tau_i`` and ``k - tau_g``, tau uniform on {0..k} per particle."""
-        tau_i = np.minimum(np.floor(uniform[..., 0] * (k + 1)), k).astype(np.int64)
-        tau_g = np.minimum(np.floor(uniform[..., 1] * (k + 1)), k).astype(np.int64)
-        return k - tau_i, k - tau_g
+    def delayed_pbest(
+        swarm: Swarm, k: int, uniform: FloatArray, reps: NDArray[np.intp]
+    ) -> FloatArray:
+        """``p_i(k - tau_i)`` for the repetitions ``reps``, shape ``(len(reps), S, D)``.
 
-    @staticmethod
-    def delayed_pbest(swarm: Swarm, when: NDArray[np.int64], reps: NDArray[np.intp]) -> FloatArray:
-        """``p_i(when)`` for the repetitions ``reps``, shape ``(len(reps), S, D)``."""
+        ``tau_i`` is uniform on {0..k}, drawn from ``uniform[..., 0]`` of each particle.
+        """
         swarm_size = swarm.position.shape[1]
         particles = swarm.state["owners"][reps][:, None] + np.arange(swarm_size)
-        rows = swarm.state["pbest_rows"][when[reps], particles]
+        rows = swarm.state["pbest_rows"][_delayed_iteration(k, uniform[reps, :, 0]), particles]
         return swarm.state["pbest_log"][rows]
 
     @staticmethod
-    def delayed_gbest(swarm: Swarm, when: NDArray[np.int64], reps: NDArray[np.intp]) -> FloatArray:
-        """``p_g(when)`` for each particle of the repetitions ``reps``, ``(len(reps), S, D)``."""
-        rows = swarm.state["gbest_rows"][when[reps], reps[:, None]]
-        return swarm.state["pbest_log"][rows]
+    def delayed_gbest(
+        swarm: Swarm, k: int, uniform: FloatArray, reps: NDArray[np.intp]
+    ) -> FloatArray:
+        """``p_g(k - tau_g)`` for each particle of the repetitions ``reps``, ``(len(reps), S, D)``.
+
+        ``tau_g`` is uniform on {0..k}, drawn from ``uniform[..., 1]`` of each particle.
+        """
+        when = _delayed_iteration(k, uniform[reps, :, 1])
+        return swarm.state["pbest_log"][swarm.state["gbest_rows"][when, reps[:, None]]]
+
+
+def _delayed_iteration(k: int, uniform: FloatArray) -> NDArray[np.int64]:
+    """``k - tau`` with ``tau = min(floor(u (k + 1)), k)``, uniform on {0..k}."""
+    return k - np.minimum(np.floor(uniform * (k + 1)), k).astype(np.int64)
 
 
 class SwitchingDelayedPSO(_Delayed):
@@ -302,18 +312,17 @@ class SwitchingDelayedPSO(_Delayed):
         c1 = _per_repetition(table[state - 1, 0])
         c2 = _per_repetition(table[state - 1, 1])
         w = _per_repetition(1.0 / (1.0 + 1.5 * np.exp(-2.6 * factor)))
-        when_i, when_g = self.delays(k, random[:, 2])
         pbest = gbest = None
         reps = np.flatnonzero(_DELAYS_PBEST[state])
         if reps.size:
             pbest = swarm.scratch.get("selected_pbest", swarm.position.shape)
             np.copyto(pbest, swarm.pbest_position)
-            pbest[reps] = self.delayed_pbest(swarm, when_i, reps)
+            pbest[reps] = self.delayed_pbest(swarm, k, random[:, 2], reps)
         reps = np.flatnonzero(_DELAYS_GBEST[state])
         if reps.size:
             gbest = swarm.scratch.get("selected_gbest", swarm.position.shape)
             np.copyto(gbest, swarm.gbest_position[:, None, :])
-            gbest[reps] = self.delayed_gbest(swarm, when_g, reps)
+            gbest[reps] = self.delayed_gbest(swarm, k, random[:, 2], reps)
         out = self.output(swarm, k)
         _attraction(swarm, c1, c2, random[:, 0], random[:, 1], out, pbest, gbest)
         _add_scaled(swarm, out, w, swarm.velocity)
@@ -339,23 +348,24 @@ class MultimodalDelayedPSO(_Delayed):
         c2 = linear_schedule(options["c2_start"], options["c2_end"], k, kmax)
         m_i = np.where(_DELAYS_PBEST[state], factor, 0.0)
         m_g = np.where(_DELAYS_GBEST[state], factor, 0.0)
-        when_i, when_g = self.delays(k, random[:, 4])
         out = _attraction(swarm, c1, c2, random[:, 0], random[:, 1], self.output(swarm, k))
         _add_scaled(swarm, out, w, swarm.velocity)
-        self.add_delayed(swarm, out, m_i * c1, random[:, 2], self.delayed_pbest, when_i)
-        self.add_delayed(swarm, out, m_g * c2, random[:, 3], self.delayed_gbest, when_g)
+        delays = random[:, 4]
+        self.add_delayed(swarm, out, k, m_i * c1, random[:, 2], self.delayed_pbest, delays)
+        self.add_delayed(swarm, out, k, m_g * c2, random[:, 3], self.delayed_gbest, delays)
         return out
 
     @staticmethod
     def add_delayed(
         swarm: Swarm,
         out: FloatArray,
+        k: int,
         scale: FloatArray,
         uniform: FloatArray,
-        delayed: Any,
-        when: NDArray[np.int64],
+        delayed: Delayed,
+        delays: FloatArray,
     ) -> None:
-        """``out += scale * r * (p(when) - x)``, computed only where ``scale`` is not zero.
+        """``out += scale * r * (p(k - tau) - x)``, computed only where ``scale`` is not zero.
 
         Where ``scale`` is zero the term is a signed zero (positions are finite), which leaves
         ``out`` unchanged unless ``out`` holds -0.0 (``-0.0 + 0.0 = +0.0``); then every
@@ -369,7 +379,7 @@ class MultimodalDelayedPSO(_Delayed):
             return
         x = swarm.position[reps]
         term = _per_repetition(scale[reps]) * uniform[reps]
-        term *= delayed(swarm, when, reps) - x
+        term *= delayed(swarm, k, delays, reps) - x
         out[reps] += term
 
 

@@ -81,14 +81,19 @@ def mean_distances(position: FloatArray, scratch: Scratch | None = None) -> Floa
 
     Uses the Gram matrix of the positions centred on the swarm mean, so one batched matrix
     product serves all repetitions and centring keeps the result accurate when the swarm has
-    collapsed far from the origin. With ``scratch`` the result and every temporary live in
-    its buffers (the result is overwritten by the next call).
+    collapsed far from the origin. The mean sums the particles in order, as ``np.mean`` over
+    the particle axis does, but over a particle-major copy, whose rows are whole
+    ``(..., D)`` blocks instead of D-long strips. With ``scratch`` the result and every
+    temporary live in its buffers (the result is overwritten by the next call).
     """
     work = Scratch() if scratch is None else scratch
     batch, (count, dimension) = position.shape[:-2], position.shape[-2:]
-    mean = work.get("distance_mean", (*batch, 1, dimension))
-    np.mean(position, axis=-2, keepdims=True, out=mean)
-    centred = np.subtract(position, mean, out=work.get("distance_centred", position.shape))
+    by_particle = work.get("distance_by_particle", (count, *batch, dimension))
+    np.copyto(by_particle, np.moveaxis(position, -2, 0))
+    mean = np.add.reduce(by_particle, axis=0, out=work.get("distance_mean", (*batch, dimension)))
+    np.true_divide(mean, count, out=mean)
+    centred = work.get("distance_centred", position.shape)
+    np.subtract(position, mean[..., None, :], out=centred)
     gram = work.get("distance_gram", (*batch, count, count))
     np.matmul(centred, np.swapaxes(centred, -1, -2), out=gram)
     norms = np.diagonal(gram, axis1=-2, axis2=-1)
