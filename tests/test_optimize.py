@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -16,6 +17,7 @@ from planner_core.optimize import (
     mean_distances,
     minimize,
 )
+from planner_core.optimize.swarm import Swarm
 
 BOUNDS = np.tile([-100.0, 100.0], (5, 1))
 
@@ -197,3 +199,41 @@ def test_time_varying_coefficients_reach_their_final_values() -> None:
     assert linear_schedule(2.5, 0.5, 0, 100) == 2.5
     assert linear_schedule(2.5, 0.5, 100, 100) == 0.5
     assert linear_schedule(0.9, 0.4, 50, 100) == pytest.approx(0.65)
+
+
+def _small_swarm(rule_name: str) -> tuple[Any, Swarm]:
+    rng = np.random.default_rng(7)
+    position = rng.uniform(-1, 1, (3, 4, 2))
+    cost = sphere(position)
+    best = np.argmin(cost, axis=-1)
+    rows = np.arange(3)
+    swarm = Swarm(
+        position=position,
+        velocity=np.zeros_like(position),
+        pbest_position=position + 0.5,
+        pbest_cost=cost,
+        gbest_position=position[rows, best].copy(),
+        gbest_cost=cost[rows, best],
+        gbest_index=best,
+    )
+    rule = ALGORITHMS[rule_name].rule
+    rule.initialise(swarm, ALGORITHMS[rule_name].options(), 10)
+    return rule, swarm
+
+
+@pytest.mark.parametrize("negative_zero", [False, True])
+def test_mdpso_skips_zero_delayed_terms_exactly(negative_zero: bool) -> None:
+    rule, swarm = _small_swarm("mdpso")
+    rng = np.random.default_rng(3)
+    out = rng.uniform(-1, 1, swarm.position.shape)
+    if negative_zero:
+        out[1, 2, 0] = -0.0  # repetition 1 has a zero intensity below
+    scale = np.array([0.7, 0.0, 1.3])
+    uniform, delays = rng.random(out.shape), rng.random(out.shape)
+    everywhere = bool(np.signbit(out[out == 0]).any())
+    delayed = rule.delayed_pbest(swarm, 0, delays, np.arange(3))
+    expected = out + scale[:, None, None] * uniform * (delayed - swarm.position)
+    rule.add_delayed(swarm, out, 0, scale, uniform, rule.delayed_pbest, delays, everywhere)
+    np.testing.assert_array_equal(out.view(np.int64), expected.view(np.int64))
+    if negative_zero:  # the signed-zero term turned it into +0.0, as the full formula does
+        assert out[1, 2, 0] == 0.0 and not np.signbit(out[1, 2, 0])

@@ -99,3 +99,11 @@ def test_unknown_names_are_rejected() -> None:
         suite_cells(functions=["ackley"])
     with pytest.raises(ValueError):
         suite_cells(["fopso"], options={"fopso": {"bad": 1}})
+
+
+def test_a_delayed_cell_of_the_paper_protocol_runs_in_one_chunk() -> None:
+    from planner_core.optimize import memory_per_repetition
+
+    spec = suite_cells(["mdpso"], ["sphere"])[0]
+    per_repetition = memory_per_repetition("mdpso", 20, 20, 20000)
+    assert spec.repetitions * per_repetition <= spec.memory_limit_bytes

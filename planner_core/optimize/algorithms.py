@@ -350,9 +350,18 @@ class MultimodalDelayedPSO(_Delayed):
         m_g = np.where(_DELAYS_GBEST[state], factor, 0.0)
         out = _attraction(swarm, c1, c2, random[:, 0], random[:, 1], self.output(swarm, k))
         _add_scaled(swarm, out, w, swarm.velocity)
+        # Where m is zero a delayed term is a signed zero (positions are finite), which leaves
+        # the velocity unchanged unless it holds -0.0 (-0.0 + 0.0 = +0.0): only then does every
+        # repetition get both terms. A sum is -0.0 only if both addends are, so the first term
+        # cannot bring a -0.0 in for the second.
+        everywhere = bool(out.view(np.int64).min() == _NEGATIVE_ZERO)
         delays = random[:, 4]
-        self.add_delayed(swarm, out, k, m_i * c1, random[:, 2], self.delayed_pbest, delays)
-        self.add_delayed(swarm, out, k, m_g * c2, random[:, 3], self.delayed_gbest, delays)
+        self.add_delayed(
+            swarm, out, k, m_i * c1, random[:, 2], self.delayed_pbest, delays, everywhere
+        )
+        self.add_delayed(
+            swarm, out, k, m_g * c2, random[:, 3], self.delayed_gbest, delays, everywhere
+        )
         return out
 
     @staticmethod
@@ -364,17 +373,11 @@ class MultimodalDelayedPSO(_Delayed):
         uniform: FloatArray,
         delayed: Delayed,
         delays: FloatArray,
+        everywhere: bool,
     ) -> None:
-        """``out += scale * r * (p(k - tau) - x)``, computed only where ``scale`` is not zero.
-
-        Where ``scale`` is zero the term is a signed zero (positions are finite), which leaves
-        ``out`` unchanged unless ``out`` holds -0.0 (``-0.0 + 0.0 = +0.0``); then every
-        repetition gets the term, so the result is the same bit for bit either way.
-        """
+        """``out += scale * r * (p(k - tau) - x)`` where ``scale`` is not zero (or everywhere)."""
         repetitions = out.shape[0]
-        reps = np.flatnonzero(scale)
-        if reps.size < repetitions and out.view(np.int64).min() == _NEGATIVE_ZERO:
-            reps = np.arange(repetitions)
+        reps = np.arange(repetitions) if everywhere else np.flatnonzero(scale)
         if reps.size == 0:
             return
         x = swarm.position[reps]
