@@ -7,13 +7,22 @@ import time
 from collections.abc import Callable
 
 
-def median_seconds(function: Callable[[], object], repeats: int, warmup: int = 1) -> float:
-    """Median wall time of ``function()`` over ``repeats`` runs after ``warmup`` runs."""
+def median_seconds(
+    function: Callable[[], object],
+    repeats: int,
+    warmup: int = 1,
+    clock: Callable[[], float] = time.perf_counter,
+) -> float:
+    """Median time of ``function()`` over ``repeats`` runs after ``warmup`` runs.
+
+    ``clock`` is wall time by default; ``time.process_time`` counts only this process's CPU
+    time, which other jobs on a shared machine disturb far less.
+    """
     for _ in range(warmup):
         function()
     times = []
     for _ in range(repeats):
-        started = time.perf_counter()
+        started = clock()
         function()
-        times.append(time.perf_counter() - started)
+        times.append(clock() - started)
     return statistics.median(times)

@@ -2,15 +2,19 @@
 
 Sphere, S = 20, D = 20. Reports microseconds per iteration for a single run (pyswarms and
 ours), and per repetition-iteration for 50 batched repetitions.
-Run: python bench/bench_optimizer.py   (needs: pip install pyswarms)
+Run: python bench/bench_optimizer.py [--cpu]   (needs: pip install pyswarms)
+``--cpu`` times CPU time instead of wall time (for a machine shared with other jobs).
 """
 
 from __future__ import annotations
 
+import argparse
+import functools
 import logging
+import time
 
 import numpy as np
-from _timing import median_seconds
+from _timing import median_seconds as timed_median
 
 from planner_core.benchmarks import sphere
 from planner_core.optimize import ALGORITHMS, minimize
@@ -32,6 +36,12 @@ def pyswarms_run() -> None:
 
 
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--cpu", action="store_true", help="time CPU time, not wall time")
+    cpu = parser.parse_args().cpu
+    median_seconds = functools.partial(
+        timed_median, clock=time.process_time if cpu else time.perf_counter
+    )
     logging.disable(logging.INFO)
     baseline = median_seconds(pyswarms_run, 5) / ITERATIONS
     print(f"pyswarms GlobalBestPSO: {baseline * 1e6:.1f} us/iteration (baseline)")
@@ -62,7 +72,7 @@ def main() -> None:
             f"({single / baseline:4.2f}x pyswarms); batched x50 {batched * 1e6:5.1f} "
             f"us/repetition-iteration ({batched / baseline:4.2f}x)"
         )
-    print("medians of repeated runs")
+    print(f"medians of repeated runs ({'CPU' if cpu else 'wall'} time)")
 
 
 if __name__ == "__main__":
