@@ -38,7 +38,14 @@ from planner_core.schema import (
     plan_result_json,
     prepare_plan,
 )
-from planner_core.suite import PAPER_PROTOCOL, QUICK_PRESET, CellResult, run_cell, suite_cells
+from planner_core.suite import (
+    PAPER_PROTOCOL,
+    QUICK_PRESET,
+    CellResult,
+    longest_first,
+    run_cell,
+    suite_cells,
+)
 
 PRESETS = {"paper": PAPER_PROTOCOL, "quick": QUICK_PRESET}
 FEASIBLE, INFEASIBLE, BAD_INPUT = 0, 1, 2
@@ -333,7 +340,7 @@ def bench(args: argparse.Namespace) -> int:
 
     show()
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-        futures = {pool.submit(run_cell, spec): spec for spec in specs}
+        futures = {pool.submit(run_cell, spec): spec for spec in longest_first(specs)}
         for future in as_completed(futures):
             spec = futures[future]
             results.append(future.result())

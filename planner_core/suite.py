@@ -27,6 +27,8 @@ __all__ = [
     "CellSpec",
     "SuiteResult",
     "downsample_curve",
+    "estimated_cost",
+    "longest_first",
     "run_cell",
     "run_suite",
     "suite_cells",
@@ -178,6 +180,33 @@ def suite_cells(
         for function in functions
         for algorithm in algorithms
     ]
+
+
+# CPU seconds of one cell at S = D = 20, 600 iterations and 50 repetitions on the project's
+# 2-vCPU machine, split into the algorithm's share and the function's (a cell costs about the
+# sum): enough to start the longest cells first, so that a pool of workers ends together.
+_ALGORITHM_COST = {
+    "mdpso": 0.91,
+    "sdpso": 0.80,
+    "improved_pso": 0.76,
+    "fopso": 0.34,
+    "pso_tvac": 0.32,
+    "pso_ldiw": 0.30,
+}
+_FUNCTION_COST = {"sphere": 0.0, "schwefel_2_21": 0.05, "rosenbrock": 0.08, "penalized_1": 0.5}
+
+
+def estimated_cost(spec: CellSpec) -> float:
+    """A cell's expected CPU seconds (from ``_ALGORITHM_COST`` and ``_FUNCTION_COST``)."""
+    unit = _ALGORITHM_COST.get(spec.algorithm, 1.0) + _FUNCTION_COST.get(spec.function, 0.5)
+    size = spec.swarm_size * spec.dimension / 400 * spec.iterations / 600 * spec.repetitions / 50
+    return unit * size
+
+
+def longest_first(cells: Sequence[CellSpec]) -> list[CellSpec]:
+    """The cells in the order a pool should start them: the longest first (a greedy schedule
+    whose last cell to finish is a short one)."""
+    return sorted(cells, key=estimated_cost, reverse=True)
 
 
 def run_cell(

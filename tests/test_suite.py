@@ -8,7 +8,14 @@ import numpy as np
 import pytest
 
 from planner_core.benchmarks import FUNCTIONS
-from planner_core.suite import downsample_curve, run_cell, run_suite, suite_cells
+from planner_core.suite import (
+    downsample_curve,
+    estimated_cost,
+    longest_first,
+    run_cell,
+    run_suite,
+    suite_cells,
+)
 
 
 def test_functions_at_their_optima_and_elsewhere() -> None:
@@ -107,3 +114,16 @@ def test_a_delayed_cell_of_the_paper_protocol_runs_in_one_chunk() -> None:
     spec = suite_cells(["mdpso"], ["sphere"])[0]
     per_repetition = memory_per_repetition("mdpso", 20, 20, 20000)
     assert spec.repetitions * per_repetition <= spec.memory_limit_bytes
+
+
+def test_cells_start_longest_first() -> None:
+    cells = suite_cells(iterations=100, repetitions=4, dimension=6)
+    order = longest_first(cells)
+    assert sorted(order, key=lambda c: (c.algorithm, c.function)) == sorted(
+        cells, key=lambda c: (c.algorithm, c.function)
+    )
+    costs = [estimated_cost(c) for c in order]
+    assert costs == sorted(costs, reverse=True)
+    assert (order[0].algorithm, order[0].function) == ("mdpso", "penalized_1")
+    doubled = replace(cells[0], iterations=200)
+    assert estimated_cost(doubled) == 2 * estimated_cost(cells[0])
