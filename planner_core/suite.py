@@ -27,6 +27,8 @@ __all__ = [
     "CellSpec",
     "SuiteResult",
     "downsample_curve",
+    "estimated_cost",
+    "longest_first",
     "run_cell",
     "run_suite",
     "suite_cells",
@@ -180,6 +182,33 @@ def suite_cells(
     ]
 
 
+# CPU seconds of one cell at S = D = 20, 600 iterations and 50 repetitions on the project's
+# 2-vCPU machine, split into the algorithm's share and the function's (a cell costs about the
+# sum): enough to start the longest cells first, so that a pool of workers ends together.
+_ALGORITHM_COST = {
+    "mdpso": 0.91,
+    "sdpso": 0.80,
+    "improved_pso": 0.76,
+    "fopso": 0.34,
+    "pso_tvac": 0.32,
+    "pso_ldiw": 0.30,
+}
+_FUNCTION_COST = {"sphere": 0.0, "schwefel_2_21": 0.05, "rosenbrock": 0.08, "penalized_1": 0.5}
+
+
+def estimated_cost(spec: CellSpec) -> float:
+    """A cell's expected CPU seconds (from ``_ALGORITHM_COST`` and ``_FUNCTION_COST``)."""
+    unit = _ALGORITHM_COST.get(spec.algorithm, 1.0) + _FUNCTION_COST.get(spec.function, 0.5)
+    size = spec.swarm_size * spec.dimension / 400 * spec.iterations / 600 * spec.repetitions / 50
+    return unit * size
+
+
+def longest_first(cells: Sequence[CellSpec]) -> list[CellSpec]:
+    """The cells in the order a pool should start them: the longest first (a greedy schedule
+    whose last cell to finish is a short one)."""
+    return sorted(cells, key=estimated_cost, reverse=True)
+
+
 def run_cell(
     spec: CellSpec, progress: Callable[[CellProgress], bool | None] | None = None
 ) -> CellResult:
@@ -198,13 +227,18 @@ def run_cell(
     status = "succeeded"
     for number, seeds in enumerate(chunks):
 
-        def callback(info: IterationInfo, number: int = number) -> bool | None:
-            if progress is None:
-                return None
-            report = CellProgress(
-                spec.algorithm, spec.function, info.iteration, info.iterations, number, len(chunks)
+        def report(info: IterationInfo, number: int = number) -> bool | None:
+            assert progress is not None
+            return progress(
+                CellProgress(
+                    spec.algorithm,
+                    spec.function,
+                    info.iteration,
+                    info.iterations,
+                    number,
+                    len(chunks),
+                )
             )
-            return progress(report)
 
         result = minimize(
             bench.function,
@@ -214,7 +248,7 @@ def run_cell(
             iterations=spec.iterations,
             seed=seeds,
             options=spec.options,
-            callback=callback,
+            callback=None if progress is None else report,
             repetitions=len(seeds),
         )
         finals.append(np.atleast_1d(result.fun))

@@ -3,7 +3,8 @@
 * A job is one task (a plan) or one task per cell (a benchmark). The manager hands tasks to the
   backend while it has room, taking turns between jobs: the next queued job, or the next cell of
   a benchmark that already runs, in round-robin order. A benchmark thus spreads over every
-  worker, and plans queued meanwhile still get a worker after at most one cell per benchmark.
+  worker (its longest cells first, as ``pathplan bench`` starts them, so the workers end
+  together), and plans queued meanwhile get a worker after at most one cell per benchmark.
 * Jobs wait in the database too, so a restart re-queues them; a benchmark's finished cells are
   kept, so after a restart only its unfinished cells run.
 * A task whose worker died fails its job with the reason; no other task is touched. A job over
@@ -23,7 +24,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 from planner_core.schema import json_safe
-from planner_core.suite import CellResult, CellSpec, SuiteResult
+from planner_core.suite import CellResult, CellSpec, SuiteResult, estimated_cost
 from service.backend import Backend, Outcome, Task
 from service.metrics import ServiceMetrics
 from service.settings import Settings
@@ -349,7 +350,8 @@ class JobManager:
                 return None
             job.limit_s = benchmark_time_limit(job.suite, self.settings, self.capacity)
             job.results = self.store.finished_cells(job_id)
-            job.pending.extend(i for i in range(len(job.cells)) if i not in job.results)
+            longest = sorted(range(len(job.cells)), key=lambda i: -estimated_cost(job.cells[i]))
+            job.pending.extend(i for i in longest if i not in job.results)
             job.progress = job.benchmark_progress()
             if not job.pending:
                 self._benchmark_succeeded(job)
