@@ -13,6 +13,12 @@ a :class:`SampledCurve`, so all encodings share one cost, one swarm loop and one
 * :class:`CompositeCurve` is a clamped quintic B-spline (:mod:`planner_core.bspline`): a chain
   of degree-5 Bezier pieces with C4 joints, so position, tangent, curvature and
   ``d kappa / ds`` are continuous by construction.
+
+An encoding owns an :class:`~planner_core.ends.EndLayout`: with a start or goal heading (and
+curvature) the particle holds a scalar along the heading instead of the second (and third)
+control point's coordinates, so the conditions hold by construction for every particle. A
+:class:`Curve` is a curve as plain data (method, control points, knots): what a plan returns
+and what a replan continues from (:meth:`Encoding.tail`).
 """
 
 from __future__ import annotations
@@ -33,11 +39,14 @@ from planner_core.bspline import (
     control_parameters,
 )
 from planner_core.cubic_segments import segment_control_points
+from planner_core.ends import EndCondition, EndLayout
 
 __all__ = [
+    "FREE_ENDS",
     "BezierCurve",
     "CompositeCurve",
     "CubicSegments",
+    "Curve",
     "CurveProfile",
     "Encoding",
     "SampledCurve",
@@ -49,6 +58,29 @@ FloatArray = NDArray[np.float64]
 
 _GAUSS_NODES, _GAUSS_WEIGHTS = np.polynomial.legendre.leggauss(8)
 COMPOSITE_DEGREE = 5
+FREE_ENDS = (EndCondition(), EndCondition())
+NEAREST_SAMPLES = 2048
+NEAREST_REFINE = 3
+
+
+@dataclass(frozen=True)
+class Curve:
+    """A curve as data: its method, control points ``[start, ..., goal]`` and, for the
+    composite curve, its clamped knot vector (``K + 6`` knots)."""
+
+    method: str
+    control_points: tuple[tuple[float, float], ...]
+    knots: tuple[float, ...] | None = None
+
+    @classmethod
+    def of(cls, method: str, control_points: ArrayLike, knots: ArrayLike | None = None) -> Curve:
+        points = np.asarray(control_points, dtype=np.float64)
+        pairs = tuple((float(x), float(y)) for x, y in points)
+        return cls(method, pairs, None if knots is None else tuple(np.asarray(knots).tolist()))
+
+    @property
+    def points(self) -> FloatArray:
+        return np.asarray(self.control_points, dtype=np.float64).reshape(-1, 2)
 
 
 @dataclass(frozen=True)
@@ -101,42 +133,68 @@ def _trapezoid(count: int, span: float = 1.0) -> FloatArray:
 class Encoding:
     """A curve family over ``K`` control points; the inner ``K - 2`` are the particle.
 
-    Subclasses give the basis in the global parameter, the Bezier pieces and their parameter
-    breaks. ``bounds`` are the optimiser's box for the particle, ``(2 (K - 2), 2)``.
+    Subclasses give the basis in the global parameter, the Bezier pieces, their parameter
+    breaks and the curvature factors of their ends (:mod:`planner_core.ends`). ``bounds``
+    passed in is the box of every inner point, ``(2 (K - 2), 2)``; :attr:`bounds` is the
+    optimiser's box for the particle, the same without end conditions, otherwise reduced
+    by the layout (``floor``: the least ``a`` along a heading; ``reference``: a polygon the
+    box is centred on, see :meth:`~planner_core.ends.EndLayout.bounds`).
     """
 
     method: str = ""
 
-    def __init__(self, start: ArrayLike, goal: ArrayLike, inner: int, bounds: FloatArray) -> None:
+    def __init__(
+        self,
+        start: ArrayLike,
+        goal: ArrayLike,
+        inner: int,
+        bounds: ArrayLike,
+        ends: tuple[EndCondition, EndCondition] = FREE_ENDS,
+        *,
+        floor: float = 0.0,
+        reference: FloatArray | None = None,
+    ) -> None:
         self.start = np.asarray(start, dtype=np.float64)
         self.goal = np.asarray(goal, dtype=np.float64)
         self.inner = int(inner)
-        self.bounds = np.asarray(bounds, dtype=np.float64)
+        self.ends = ends
+        self.layout = EndLayout(self.count, ends[0], ends[1], self.curvature_factors())
+        self.point_bounds = np.asarray(bounds, dtype=np.float64)
+        self.bounds = self.point_bounds
+        if self.layout.constrained:
+            if reference is not None:
+                reference = self.control_points(self.positions(reference))
+            self.bounds = self.layout.bounds(self.point_bounds, floor, reference)
         self._sampled: dict[int, SampledCurve] = {}
 
     @property
     def dimension(self) -> int:
         """Free parameters of the particle."""
-        return 2 * self.inner
+        return self.layout.dimension
 
     @property
     def count(self) -> int:
         """``K``, the control points including the fixed start and goal."""
         return self.inner + 2
 
+    def curvature_factors(self) -> tuple[float | None, float | None]:
+        """``f`` of ``kappa = f cross(Q1 - Q0, Q2 - Q1) / |Q1 - Q0|^3`` at the start and
+        the goal (None: the curve is straight there; :mod:`planner_core.ends`)."""
+        raise NotImplementedError
+
+    def reach(self) -> tuple[float, float]:
+        """Parameters ``(r0, r1)``: the end conditions hold the curve on ``t < r0`` (start)
+        and ``t > r1`` (goal), where the control points they fix carry most weight."""
+        raise NotImplementedError
+
     def control_points(self, positions: ArrayLike) -> FloatArray:
-        """``(..., K, 2)`` control points of particles ``(..., 2 (K - 2))``."""
-        flat = np.asarray(positions, dtype=np.float64)
-        inner = flat.reshape(*flat.shape[:-1], self.inner, 2)
-        batch = inner.shape[:-2]
-        first = np.broadcast_to(self.start, (*batch, 1, 2))
-        last = np.broadcast_to(self.goal, (*batch, 1, 2))
-        return np.concatenate([first, inner, last], axis=-2)
+        """``(..., K, 2)`` control points of particles ``(..., dimension)``."""
+        return self.layout.control_points(positions, self.start, self.goal)
 
     def positions(self, control_points: ArrayLike) -> FloatArray:
-        """The particle of given control points (the inverse of :meth:`control_points`)."""
-        points = np.asarray(control_points, dtype=np.float64)
-        return points[..., 1:-1, :].reshape(*points.shape[:-2], self.dimension)
+        """The particle of given control points (the inverse of :meth:`control_points`;
+        control points that miss the end conditions are projected onto them)."""
+        return self.layout.positions(control_points)
 
     def basis(self, t: ArrayLike, order: int) -> FloatArray:
         """``(len(t), K)``: ``basis(t, k) @ Q`` is ``d^k P / dt^k`` at ``t``."""
@@ -206,6 +264,24 @@ class Encoding:
         pieces = (speed * _GAUSS_WEIGHTS).sum(axis=1) * half
         return np.concatenate([[0.0], np.cumsum(pieces)])
 
+    def nearest(self, control_points: FloatArray, point: ArrayLike) -> float:
+        """The parameter of the curve's point nearest ``point`` (``NEAREST_SAMPLES`` uniform
+        samples, then ``NEAREST_REFINE`` rounds of 33 samples around the best)."""
+        target = np.asarray(point, dtype=np.float64)
+        t = np.linspace(0.0, 1.0, NEAREST_SAMPLES)
+        step = t[1]
+        best = 0.0
+        for _ in range(NEAREST_REFINE + 1):
+            offsets = self.evaluate(control_points, t, 0) - target
+            best = float(t[int(np.argmin(np.einsum("ij,ij->i", offsets, offsets)))])
+            t = np.clip(np.linspace(best - step, best + step, 33), 0.0, 1.0)
+            step /= 16.0
+        return best
+
+    def tail(self, control_points: FloatArray, t: float) -> Curve:
+        """The part of the curve from ``t`` to its end, as a curve of the same family."""
+        raise NotImplementedError
+
 
 class BezierCurve(Encoding):
     """One Bezier curve of degree ``K - 1`` through fixed start and goal (paper Eqs. 1-5)."""
@@ -216,8 +292,25 @@ class BezierCurve(Encoding):
     def degree(self) -> int:
         return self.count - 1
 
+    def curvature_factors(self) -> tuple[float | None, float | None]:
+        factor = (self.degree - 1) / self.degree
+        return factor, factor
+
+    def reach(self) -> tuple[float, float]:
+        start, goal = self.layout.fixed_start, self.layout.fixed_goal
+        return min(0.5, (start + 1) / self.degree), max(0.5, 1 - (goal + 1) / self.degree)
+
     def basis(self, t: ArrayLike, order: int) -> FloatArray:
         return bezier_basis(self.degree, t, order)
+
+    def tail(self, control_points: FloatArray, t: float) -> Curve:
+        """De Casteljau's subdivision: the right part's control points (exact)."""
+        level = np.asarray(control_points, dtype=np.float64)
+        right = [level[-1]]
+        while len(level) > 1:
+            level = (1.0 - t) * level[:-1] + t * level[1:]
+            right.append(level[-1])
+        return Curve.of(self.method, right[::-1])
 
     def sampled(self, samples: int) -> SampledCurve:
         curve = self._sampled.get(samples)
@@ -260,6 +353,23 @@ class CubicSegments(Encoding):
     @property
     def piece_count(self) -> int:
         return self.count
+
+    def curvature_factors(self) -> tuple[float | None, float | None]:
+        return None, None  # the end legs are straight
+
+    def reach(self) -> tuple[float, float]:
+        return 2.0 / self.piece_count, 1.0 - 2.0 / self.piece_count
+
+    def tail(self, control_points: FloatArray, t: float) -> Curve:
+        """Way points after ``t``: the point at ``t``, the corner in progress while its
+        first half remains, the later way points, the goal (not exact: the pieces are
+        rebuilt from the midpoints of the new legs)."""
+        points = np.asarray(control_points, dtype=np.float64)
+        piece = min(int(t * self.piece_count), self.piece_count - 1)
+        local = t * self.piece_count - piece
+        here = self.evaluate(points, [t], 0)
+        first = piece if 1 <= piece <= self.inner and local <= 0.5 else piece + 1
+        return Curve.of(self.method, np.concatenate([here, points[min(first, self.count - 1) :]]))
 
     @property
     def breaks(self) -> FloatArray:
@@ -307,13 +417,17 @@ class CompositeCurve(Encoding):
         start: ArrayLike,
         goal: ArrayLike,
         inner: int,
-        bounds: FloatArray,
+        bounds: ArrayLike,
         knots: ArrayLike,
+        ends: tuple[EndCondition, EndCondition] = FREE_ENDS,
+        *,
+        floor: float = 0.0,
+        reference: FloatArray | None = None,
     ) -> None:
-        super().__init__(start, goal, inner, bounds)
         self.knots = np.asarray(knots, dtype=np.float64)
-        if self.knots.size != self.count + COMPOSITE_DEGREE + 1:
+        if self.knots.size != int(inner) + 2 + COMPOSITE_DEGREE + 1:
             raise ValueError("knot vector does not match the control points")
+        super().__init__(start, goal, inner, bounds, ends, floor=floor, reference=reference)
 
     @classmethod
     def through(cls, polygon: FloatArray, bounds: FloatArray) -> CompositeCurve:
@@ -321,8 +435,42 @@ class CompositeCurve(Encoding):
         knots = clamped_knots(control_parameters(polygon), COMPOSITE_DEGREE)
         return cls(polygon[0], polygon[-1], len(polygon) - 2, bounds, knots)
 
+    def curvature_factors(self) -> tuple[float | None, float | None]:
+        p, u, last = COMPOSITE_DEGREE, self.knots, self.count - 1
+        ratio = (p - 1) / p
+        return ratio * u[p + 1] / u[p + 2], ratio * (1 - u[last]) / (1 - u[last - 1])
+
+    def reach(self) -> tuple[float, float]:
+        p, u, last = COMPOSITE_DEGREE, self.knots, self.count - 1
+        start, goal = self.layout.fixed_start, self.layout.fixed_goal
+        return float(u[start + p + 1]), float(u[last - goal])
+
     def basis(self, t: ArrayLike, order: int) -> FloatArray:
         return basis_matrix(self.knots, COMPOSITE_DEGREE, t, order)
+
+    def tail(self, control_points: FloatArray, t: float) -> Curve:
+        """Boehm's knot insertion of ``t`` up to multiplicity ``p``: the spline on
+        ``[t, 1]`` as a clamped spline of its own, knots rescaled to [0, 1] (exact)."""
+        p = COMPOSITE_DEGREE
+        knots = self.knots.copy()
+        points = np.asarray(control_points, dtype=np.float64)
+        close = np.abs(knots - t) <= 1e-12
+        if close.any():
+            t = float(knots[close][0])
+        if t >= 1.0:
+            raise ValueError("the curve has no part after t = 1")
+        for _ in range(p - int(close.sum()) if t > 0.0 else 0):
+            span = int(np.searchsorted(knots, t, side="right")) - 1
+            index = np.arange(span - p + 1, span + 1)
+            alpha = ((t - knots[index]) / (knots[index + p] - knots[index]))[:, None]
+            blended = (1.0 - alpha) * points[index - 1] + alpha * points[index]
+            points = np.concatenate([points[: span - p + 1], blended, points[span:]])
+            knots = np.insert(knots, span + 1, t)
+        first = int(np.searchsorted(knots, t, side="left"))
+        kept = points[max(first - 1, 0) :]
+        rest = knots[knots > t]
+        tail_knots = np.concatenate([np.full(p + 1, t), rest])
+        return Curve.of(self.method, kept, (tail_knots - t) / (1.0 - t))
 
     def evaluate(self, control_points: FloatArray, t: ArrayLike, order: int) -> FloatArray:
         spline = BSpline(self.knots, control_points, COMPOSITE_DEGREE)

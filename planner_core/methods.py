@@ -15,6 +15,12 @@ the same attempt loop for all of them.
   curve is straight there). The seed is checked exactly and the corners it collides at are
   tightened (``h`` halved) until it is feasible; restarts tighten the corners where the
   optimised curve collided. The swarm moves each control point within its own box.
+
+With a start or goal heading every method's encoding holds it by construction
+(:mod:`planner_core.ends`); the seeds are projected onto it (the composite curve's first leg
+is turned onto the heading, keeping its length). :meth:`CurveMethod.resume` builds the
+encoding that continues a previous curve's remaining part (``docs/design.md``, "Poses and
+replanning").
 """
 
 from __future__ import annotations
@@ -30,16 +36,26 @@ from planner_core.bezier import bernstein, evaluate
 from planner_core.bspline import clamped_knots, control_parameters
 from planner_core.curves import (
     COMPOSITE_DEGREE,
+    FREE_ENDS,
     BezierCurve,
     CompositeCurve,
     CubicSegments,
+    Curve,
     Encoding,
 )
+from planner_core.ends import EndCondition
 from planner_core.feasibility import CurveCheck, check_pieces, point_clearances
 from planner_core.grid_map import GridMap
 from planner_core.grid_search import Route, spread_along
 
-__all__ = ["COMPOSITE_SAMPLES_CAP", "METHODS", "Attempt", "AttemptContext", "CurveMethod"]
+__all__ = [
+    "COMPOSITE_SAMPLES_CAP",
+    "METHODS",
+    "Attempt",
+    "AttemptContext",
+    "CurveMethod",
+    "noisy_copies",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -54,16 +70,21 @@ SHARP_TURN = math.radians(25.0)
 BOX_CELLS = 4.0
 COMPOSITE_SAMPLES_CAP = 2048
 SAMPLE_SPACING_CELLS = 2.5
+FLOOR_CELLS = 0.25
 
 
 @dataclass
 class AttemptContext:
-    """What every attempt of a plan shares: the planning grid, the route and the settings."""
+    """What every attempt of a plan shares: the planning grid, the route and the settings.
+
+    ``ends`` are the start and goal conditions; ``route`` is None for the continuation of a
+    previous curve (which needs none).
+    """
 
     grid: GridMap
     start: FloatArray
     goal: FloatArray
-    route: Route
+    route: Route | None
     control_points: int
     waypoints: int
     degree_step: int
@@ -72,7 +93,27 @@ class AttemptContext:
     bounds_margin: float | None
     warm_start: FloatArray | None
     tolerance: float
+    ends: tuple[EndCondition, EndCondition] = FREE_ENDS
+    tail_length: float = 0.0
     notes: list[str] = field(default_factory=list)
+
+    @property
+    def length(self) -> float:
+        """The route's length, or the continued tail's (``tail_length``) without a route."""
+        if self.route is None:
+            return self.tail_length
+        return float(np.linalg.norm(np.diff(self.route.polyline, axis=0), axis=1).sum())
+
+    @property
+    def floor(self) -> float:
+        """The least distance along a heading to the second control point: a quarter cell."""
+        return FLOOR_CELLS * self.grid.cell_size
+
+    @property
+    def path(self) -> Route:
+        """The route (fresh plans have one)."""
+        assert self.route is not None
+        return self.route
 
 
 class CurveMethod(Protocol):
@@ -96,6 +137,15 @@ class CurveMethod(Protocol):
     ) -> FloatArray | None: ...
 
     def search_samples(self, encoding: Encoding, context: AttemptContext) -> int: ...
+
+    def curve(self, curve: Curve) -> Encoding:
+        """The encoding of a curve of this method given as data (to evaluate it)."""
+        ...
+
+    def resume(self, context: AttemptContext, tail: Curve) -> tuple[Encoding, FloatArray]:
+        """The encoding that continues ``tail`` (a previous curve's remaining part) from
+        ``context.start`` under ``context.ends``, and the particle of ``tail`` itself."""
+        ...
 
 
 @dataclass(frozen=True)
@@ -151,7 +201,7 @@ def _warm_target(
     return target, t
 
 
-def _noisy_copies(
+def noisy_copies(
     centre: FloatArray, count: int, scale: FloatArray | float, rng: np.random.Generator
 ) -> FloatArray:
     """``count`` particles around ``centre``: the first exactly at it, the rest with noise."""
@@ -182,16 +232,24 @@ class _WayPointMethod:
         size = context.grid.cell_size
         if context.warm_start is not None:
             target, t = _warm_target(context.warm_start, encoding.start, encoding.goal)
-            guess = self._inner_guess(encoding, target, t).reshape(-1)
-            seeds.append(_noisy_copies(guess, max(1, swarm_size // 4), 0.25 * size, rng))
+            guess = self._particle(encoding, target, t)
+            seeds.append(noisy_copies(guess, max(1, swarm_size // 4), 0.25 * size, rng))
         count = min(swarm_size - sum(len(s) for s in seeds), round(grid_fraction * swarm_size))
         if count > 0:
-            target, t = _polyline_samples(context.route.polyline)
-            guess = self._inner_guess(encoding, target, t).reshape(-1)
-            seeds.append(_noisy_copies(guess, count, grid_noise * size, rng))
+            target, t = _polyline_samples(context.path.polyline)
+            guess = self._particle(encoding, target, t)
+            seeds.append(noisy_copies(guess, count, grid_noise * size, rng))
         if not seeds:
             return None
         return np.clip(np.concatenate(seeds), encoding.bounds[:, 0], encoding.bounds[:, 1])
+
+    def _particle(self, encoding: Encoding, target: FloatArray, t: FloatArray) -> FloatArray:
+        """The particle of the inner points fitted to ``target``, projected onto the ends."""
+        inner = self._inner_guess(encoding, target, t)
+        return encoding.positions(np.vstack([encoding.start, inner, encoding.goal]))
+
+    def search_samples(self, encoding: Encoding, context: AttemptContext) -> int:
+        return 256
 
 
 class BezierMethod(_WayPointMethod):
@@ -202,13 +260,36 @@ class BezierMethod(_WayPointMethod):
     def encoding(self, context: AttemptContext, attempt: int, previous: Attempt | None) -> Encoding:
         points = context.control_points + attempt * context.degree_step
         inner = min(points, context.max_control_points) - 2
-        return BezierCurve(context.start, context.goal, inner, _map_bounds(context, inner))
+        return BezierCurve(
+            context.start,
+            context.goal,
+            inner,
+            _map_bounds(context, inner),
+            context.ends,
+            floor=context.floor,
+        )
 
     def _inner_guess(self, encoding: Encoding, target: FloatArray, t: FloatArray) -> FloatArray:
         return _fit_inner_points(target, t, encoding.start, encoding.goal, encoding.inner)
 
-    def search_samples(self, encoding: Encoding, context: AttemptContext) -> int:
-        return 256
+    def curve(self, curve: Curve) -> Encoding:
+        points = curve.points
+        return BezierCurve(points[0], points[-1], len(points) - 2, _no_bounds(points))
+
+    def resume(self, context: AttemptContext, tail: Curve) -> tuple[Encoding, FloatArray]:
+        """The tail is a Bezier curve of the same degree: its ends moved to the new ones."""
+        points = _moved(tail.points, context)
+        inner = len(points) - 2
+        encoding = BezierCurve(
+            context.start,
+            context.goal,
+            inner,
+            _map_bounds(context, inner),
+            context.ends,
+            floor=context.floor,
+            reference=points,
+        )
+        return encoding, encoding.positions(points)
 
 
 class SegmentsMethod(_WayPointMethod):
@@ -219,30 +300,88 @@ class SegmentsMethod(_WayPointMethod):
 
     def encoding(self, context: AttemptContext, attempt: int, previous: Attempt | None) -> Encoding:
         inner = context.waypoints + attempt
-        return CubicSegments(context.start, context.goal, inner, _map_bounds(context, inner))
+        return CubicSegments(
+            context.start,
+            context.goal,
+            inner,
+            _map_bounds(context, inner),
+            context.ends,
+            floor=context.floor,
+        )
 
     def _inner_guess(self, encoding: Encoding, target: FloatArray, t: FloatArray) -> FloatArray:
         return spread_along(target, encoding.inner)
 
-    def search_samples(self, encoding: Encoding, context: AttemptContext) -> int:
-        return 256
+    def curve(self, curve: Curve) -> Encoding:
+        points = curve.points
+        return CubicSegments(points[0], points[-1], len(points) - 2, _no_bounds(points))
+
+    def resume(self, context: AttemptContext, tail: Curve) -> tuple[Encoding, FloatArray]:
+        """The tail's way points, respread along its polyline when fewer remain than the
+        end conditions fix."""
+        points = _moved(tail.points, context)
+        needed = sum(condition.heading is not None for condition in context.ends)
+        if len(points) - 2 < max(needed, 1):
+            inner = spread_along(points, max(needed, 1))
+            points = np.vstack([points[0], inner, points[-1]])
+        inner_count = len(points) - 2
+        encoding = CubicSegments(
+            context.start,
+            context.goal,
+            inner_count,
+            _map_bounds(context, inner_count),
+            context.ends,
+            floor=context.floor,
+            reference=points,
+        )
+        return encoding, encoding.positions(points)
 
 
 class CompositeEncoding(CompositeCurve):
     """A composite curve that remembers the route corners its control polygon was graded by.
 
     ``sizes[i]`` is the control-point spacing ``h`` at route vertex ``i`` (ends included);
-    ``anchor[j]`` is the arc length along the route of control point ``j``.
+    ``anchor[j]`` is the arc length along the route of control point ``j``. With end
+    headings the first (last) leg is turned onto the heading keeping its length before the
+    knots are taken from the polygon; ``polygon`` is then the seed that meets the ends.
     """
 
     def __init__(
-        self, polygon: FloatArray, bounds: FloatArray, sizes: FloatArray, anchor: FloatArray
+        self,
+        polygon: FloatArray,
+        bounds: FloatArray,
+        sizes: FloatArray,
+        anchor: FloatArray,
+        ends: tuple[EndCondition, EndCondition] = FREE_ENDS,
+        floor: float = 0.0,
     ) -> None:
-        knots = clamped_knots(control_parameters(polygon), COMPOSITE_DEGREE)
-        super().__init__(polygon[0], polygon[-1], len(polygon) - 2, bounds, knots)
-        self.polygon = polygon
+        aimed = _aimed(polygon, ends)
+        knots = clamped_knots(control_parameters(aimed), COMPOSITE_DEGREE)
+        super().__init__(
+            aimed[0],
+            aimed[-1],
+            len(aimed) - 2,
+            bounds,
+            knots,
+            ends,
+            floor=floor,
+            reference=aimed,
+        )
+        self.polygon = self.control_points(self.positions(aimed))
         self.sizes = sizes
         self.anchor = anchor
+
+
+def _aimed(polygon: FloatArray, ends: tuple[EndCondition, EndCondition]) -> FloatArray:
+    """The polygon with its first and last legs turned onto the end headings."""
+    aimed = polygon.copy()
+    for condition, end, inner in ((ends[0], 0, 1), (ends[1], -1, -2)):
+        if condition.heading is None:
+            continue
+        sign = 1.0 if end == 0 else -1.0
+        direction = sign * np.array([math.cos(condition.heading), math.sin(condition.heading)])
+        aimed[inner] = aimed[end] + np.linalg.norm(aimed[inner] - aimed[end]) * direction
+    return aimed
 
 
 class CompositeMethod:
@@ -283,15 +422,56 @@ class CompositeMethod:
         centre = encoding.positions(encoding.polygon)
         count = max(1, round(grid_fraction * swarm_size))
         spread = 0.25 * (encoding.bounds[:, 1] - encoding.bounds[:, 0]) * grid_noise
-        particles = _noisy_copies(centre, count, spread, rng)
+        particles = noisy_copies(centre, count, spread, rng)
         return np.clip(particles, encoding.bounds[:, 0], encoding.bounds[:, 1])
 
     def search_samples(self, encoding: Encoding, context: AttemptContext) -> int:
-        """About one sample per ``SAMPLE_SPACING_CELLS`` of the route, at least 4 per piece."""
-        length = float(np.linalg.norm(np.diff(context.route.polyline, axis=0), axis=1).sum())
+        """About one sample per ``SAMPLE_SPACING_CELLS`` of the route (of the tail for a
+        continuation), at least 4 per piece."""
+        length = context.length
         per_length = math.ceil(length / (SAMPLE_SPACING_CELLS * context.grid.cell_size))
         pieces = encoding.count - 5
         return int(min(COMPOSITE_SAMPLES_CAP, max(4 * pieces, per_length, 64)))
+
+    def curve(self, curve: Curve) -> Encoding:
+        points = curve.points
+        if curve.knots is None:
+            raise ValueError("a composite curve needs its knots")
+        return CompositeCurve(
+            points[0], points[-1], len(points) - 2, _no_bounds(points), curve.knots
+        )
+
+    def resume(self, context: AttemptContext, tail: Curve) -> tuple[Encoding, FloatArray]:
+        """The tail is a clamped quintic spline on its own knots: its ends moved to the new
+        ones, every inner point in a box of its clearance (as a fresh seed's)."""
+        points = _moved(tail.points, context)
+        size = context.grid.cell_size
+        room = point_clearances(context.grid, points[1:-1])
+        half_box = np.repeat(np.clip(room, size, BOX_CELLS * size), 2)
+        centre = points[1:-1].reshape(-1)
+        encoding = CompositeCurve(
+            context.start,
+            context.goal,
+            len(points) - 2,
+            np.stack([centre - half_box, centre + half_box], axis=1),
+            np.asarray(tail.knots),
+            context.ends,
+            floor=context.floor,
+            reference=points,
+        )
+        return encoding, encoding.positions(points)
+
+
+def _no_bounds(points: FloatArray) -> FloatArray:
+    """A zero box for an encoding that only evaluates a given curve."""
+    return np.zeros((2 * (len(points) - 2), 2))
+
+
+def _moved(points: FloatArray, context: AttemptContext) -> FloatArray:
+    """A curve's control points with its first and last moved to the plan's start and goal."""
+    moved = np.array(points, dtype=np.float64)
+    moved[0], moved[-1] = context.start, context.goal
+    return moved
 
 
 def _check(encoding: Encoding, control_points: FloatArray, context: AttemptContext) -> CurveCheck:
@@ -302,13 +482,13 @@ def _check(encoding: Encoding, control_points: FloatArray, context: AttemptConte
 
 def _route_arc(context: AttemptContext) -> FloatArray:
     """Arc length along the route polyline at each of its vertices."""
-    legs = np.linalg.norm(np.diff(context.route.polyline, axis=0), axis=1)
+    legs = np.linalg.norm(np.diff(context.path.polyline, axis=0), axis=1)
     return np.concatenate([[0.0], np.cumsum(legs)])
 
 
 def _corner_sizes(context: AttemptContext) -> FloatArray:
     """The spacing ``h`` at every route vertex: as wide as its room and its turn allow."""
-    vertices = context.route.polyline
+    vertices = context.path.polyline
     size = context.grid.cell_size
     sizes = np.full(len(vertices), MAX_SPACING_CELLS * size)
     if len(vertices) < 3:
@@ -353,7 +533,7 @@ def _composite(context: AttemptContext, sizes: FloatArray) -> CompositeEncoding:
     ``LEG_SPACING_CELLS`` cells), and every vertex that turns by more than ``SHARP_TURN``
     is a control point itself; too many pieces widen every step.
     """
-    vertices = context.route.polyline
+    vertices = context.path.polyline
     size = context.grid.cell_size
     arc = _route_arc(context)
     length = float(arc[-1])
@@ -389,7 +569,7 @@ def _composite(context: AttemptContext, sizes: FloatArray) -> CompositeEncoding:
     half_box = np.repeat(np.clip(room, size, BOX_CELLS * size), 2)
     centre = polygon[1:-1].reshape(-1)
     bounds = np.stack([centre - half_box, centre + half_box], axis=1)
-    return CompositeEncoding(polygon, bounds, sizes, anchor)
+    return CompositeEncoding(polygon, bounds, sizes, anchor, context.ends, context.floor)
 
 
 METHODS: dict[str, CurveMethod] = {

@@ -25,10 +25,20 @@ used. Beyond the paper (its Remark 3 notes the swarm is often trapped in infeasi
 ``PlanSettings.paper()`` switches all of that off: the single Bezier curve, random
 initialisation, one attempt, no margin, 1001 samples and the weights in map units, as in the
 paper.
+
+Poses (``docs/design.md``, "Poses and replanning"): ``start_heading``, ``start_curvature``,
+``goal_heading`` and ``goal_curvature`` are held by construction by every encoding
+(:mod:`planner_core.ends`); a plan that cannot meet them without a collision is infeasible and
+says where. ``warm_start`` continues a previous curve: its part from the point nearest the
+start to its end, moved to the new start and goal, refined for ``replan_iterations``
+iterations and checked exactly; only when it collides is a fresh plan made.
+:func:`replan` is that call for a previous :class:`PlanResult`. Every result also holds its
+poses every ``path_resolution`` of arc length (the ``nav_msgs/Path`` of ROS clients).
 """
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from collections.abc import Callable
@@ -37,15 +47,24 @@ from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from threadpoolctl import threadpool_limits
+from threadpoolctl import ThreadpoolController
 
 from planner_core.cost import CostWeights, PathCost
-from planner_core.curves import BezierCurve, CubicSegments, Encoding, joint_jumps
+from planner_core.curves import (
+    BezierCurve,
+    CubicSegments,
+    Curve,
+    Encoding,
+    SampledCurve,
+    joint_jumps,
+)
+from planner_core.ends import EndCondition, EndConditionError
 from planner_core.feasibility import CurveCheck, check_pieces, clearance
 from planner_core.grid_map import GridMap
 from planner_core.grid_search import NoGridPathError, Route, route
-from planner_core.methods import METHODS, Attempt, AttemptContext, CurveMethod
+from planner_core.methods import METHODS, Attempt, AttemptContext, CurveMethod, noisy_copies
 from planner_core.optimize import ALGORITHMS, IterationInfo, OptimizeResult, minimize
+from planner_core.poses import Pose, along_arc_length
 
 __all__ = [
     "AttemptReport",
@@ -56,6 +75,7 @@ __all__ = [
     "PlanningError",
     "check_settings",
     "plan",
+    "replan",
     "validate_endpoints",
 ]
 
@@ -67,6 +87,10 @@ AUTO_BEZIER_ATTEMPTS = 2
 ROUTE_MARGIN_CELLS = 2.0
 OUTPUT_SPACING_CELLS = 0.5
 MAX_OUTPUT_SAMPLES = 100_001
+MIN_TAIL_CELLS = 2.0
+AHEAD_CELLS = 10.0
+REVERSAL_SAMPLES = 1001
+ENDS = ("start", "goal")
 
 
 class PlanningError(ValueError):
@@ -127,6 +151,15 @@ class PlanSettings:
         time_budget_s: stop with the best curve so far after this many seconds.
         seed: seeds every random stream (None: fresh entropy, echoed in the result).
         tolerance: how deep (map units) the exact check lets a curve touch a blocked cell.
+        start_heading, goal_heading: the path's heading at the start and the goal (radians,
+            counter-clockwise from +x, ROS yaw); None leaves it free.
+        start_curvature, goal_curvature: its signed curvature there (1 / map unit; needs
+            the heading); the cubic segments are straight at both ends, so only 0 there.
+        warm_start: a previous curve to continue (``replan``): its part from the point
+            nearest ``start`` to its end seeds the plan; its method is the plan's.
+        replan_iterations: iterations of the swarm that refines a continued curve.
+        path_resolution: arc length between the result's poses (None: the map's cell size).
+        frame_id: the frame the result's coordinates are in (the ROS output's header).
     """
 
     method: MethodName = "auto"
@@ -158,6 +191,14 @@ class PlanSettings:
     time_budget_s: float | None = None
     seed: int | None = None
     tolerance: float = 1e-6
+    start_heading: float | None = None
+    start_curvature: float | None = None
+    goal_heading: float | None = None
+    goal_curvature: float | None = None
+    warm_start: Curve | None = None
+    replan_iterations: int = 20
+    path_resolution: float | None = None
+    frame_id: str = "map"
 
     @classmethod
     def paper(cls, **overrides: Any) -> PlanSettings:
@@ -190,6 +231,18 @@ class PlanSettings:
         return self.algorithm if self.algorithm is not None else method.default_algorithm
 
     @property
+    def ends(self) -> tuple[EndCondition, EndCondition]:
+        """The start and goal conditions."""
+        return (
+            EndCondition(self.start_heading, self.start_curvature),
+            EndCondition(self.goal_heading, self.goal_curvature),
+        )
+
+    def resolution_for(self, grid: GridMap) -> float:
+        """Arc length between the result's poses on ``grid``."""
+        return grid.cell_size if self.path_resolution is None else float(self.path_resolution)
+
+    @property
     def algorithm_name(self) -> str:
         """The algorithm of the requested method (``auto``: of its single curve)."""
         name = "bezier" if self.method == "auto" else self.method
@@ -213,7 +266,8 @@ class AttemptReport:
     """One optimiser run of a plan; ``cost`` is its best search cost, with its own penalty.
 
     ``control_points`` is K of the attempt's curve (the way points plus the ends for cubic
-    segments), ``pieces`` its Bezier pieces.
+    segments), ``pieces`` its Bezier pieces; ``continued``: the run refined a previous
+    curve's remaining part (``warm_start``).
     """
 
     method: str
@@ -225,6 +279,7 @@ class AttemptReport:
     iterations: int
     status: str
     elapsed_s: float
+    continued: bool = False
 
 
 @dataclass(frozen=True)
@@ -241,7 +296,12 @@ class PlanResult:
     ``auto``: the single curve or the composite one); ``segments`` are the Bezier pieces of a
     composite curve or of cubic segments, ``knots`` the composite curve's knot vector, and
     the joint jumps say how much curvature and ``d kappa / ds`` jump where pieces meet.
-    ``grid_length`` is the length of the 8-connected grid route between cell centres.
+    ``grid_length`` is the length of the 8-connected grid route between cell centres (0,
+    with an empty ``grid_path``, for a continued curve, which needs no route). ``poses`` are
+    ``(x, y, yaw)`` every ``path_resolution`` of arc length and at the goal, in ``frame_id``;
+    ``continued`` says the curve continues ``warm_start`` (no fresh plan was needed).
+    ``reversals`` are the parameters where a curve with end conditions turns back on itself
+    (a cusp); such a curve is ``infeasible`` even when collision-free.
     """
 
     control_points: FloatArray
@@ -264,6 +324,11 @@ class PlanResult:
     algorithm: str
     method: str
     requested_method: str
+    poses: FloatArray
+    path_resolution: float
+    frame_id: str
+    continued: bool
+    reversals: list[float]
     iterations: int
     status: PlanStatus
     message: str
@@ -275,6 +340,11 @@ class PlanResult:
     knots: FloatArray | None = None
     joint_curvature_jumps: FloatArray | None = None
     joint_curvature_derivative_jumps: FloatArray | None = None
+
+    @property
+    def curve(self) -> Curve:
+        """The returned curve as data (what :func:`replan` continues)."""
+        return Curve.of(self.method, self.control_points, self.knots)
 
 
 def validate_endpoints(
@@ -338,10 +408,23 @@ def check_settings(settings: PlanSettings, grid: GridMap) -> None:
         (settings.penalty_growth >= 1, "penalty_growth", ">= 1"),
         (settings.bounds_margin is None or settings.bounds_margin >= 0, "bounds_margin", ">= 0"),
         (settings.tolerance > 0, "tolerance", "> 0"),
+        (settings.replan_iterations >= 1, "replan_iterations", ">= 1"),
+        (
+            settings.path_resolution is None
+            or (math.isfinite(settings.path_resolution) and settings.path_resolution > 0),
+            "path_resolution",
+            "> 0",
+        ),
     ]
+    for name in ("start_heading", "start_curvature", "goal_heading", "goal_curvature"):
+        value = getattr(settings, name)
+        checks.append((value is None or math.isfinite(value), name, "a finite number"))
     for ok, name, expected in checks:
         if not ok:
             raise PlanningError(f"{name} must be {expected}, got {getattr(settings, name)!r}", name)
+    _check_ends(settings)
+    if settings.warm_start is not None:
+        _check_warm_start(settings.warm_start)
     scale = settings.weights.length_scale
     if scale is not None and not (math.isfinite(scale) and scale > 0):
         raise PlanningError(f"length_scale must be > 0, got {scale!r}", "length_scale")
@@ -355,6 +438,67 @@ def check_settings(settings: PlanSettings, grid: GridMap) -> None:
             ALGORITHMS[name].options(settings.algorithm_options)
         except ValueError as exc:
             raise PlanningError(str(exc), "algorithm_options") from exc
+
+
+def _check_ends(settings: PlanSettings) -> None:
+    """PlanningError naming the end condition (or the curve size) no method can meet."""
+    fixed = 0
+    for end, condition in zip(ENDS, settings.ends, strict=True):
+        if condition.heading is None and condition.curvature is not None:
+            raise PlanningError(f"{end}_curvature needs {end}_heading", f"{end}_curvature")
+        if condition.curvature and settings.method == "cubic_segments":
+            raise PlanningError(
+                f"{end}_curvature {condition.curvature:g} cannot be met by cubic_segments, "
+                f"whose end legs are straight (curvature 0)",
+                f"{end}_curvature",
+            )
+        fixed += (condition.heading is not None) + (condition.curvature is not None)
+    if settings.method in ("auto", "bezier") and settings.control_points - 2 < fixed:
+        raise PlanningError(
+            f"control_points must be at least {fixed + 2} for the end conditions, which fix "
+            f"{fixed} inner control points; got {settings.control_points}",
+            "control_points",
+        )
+    headings = sum(condition.heading is not None for condition in settings.ends)
+    if settings.method == "cubic_segments" and settings.waypoints < headings:
+        raise PlanningError(
+            f"waypoints must be at least {headings} for the end headings, got {settings.waypoints}",
+            "waypoints",
+        )
+
+
+def _check_warm_start(curve: Curve) -> None:
+    """PlanningError (field ``warm_start``) for a curve that is not one of its method's."""
+    fewest = {"bezier": 3, "cubic_segments": 2, "composite": 6}
+    if curve.method not in fewest:
+        raise PlanningError(
+            f"warm_start method must be one of {sorted(fewest)}, got {curve.method!r}",
+            "warm_start",
+        )
+    points = curve.points
+    if len(points) < fewest[curve.method] or not np.all(np.isfinite(points)):
+        raise PlanningError(
+            f"warm_start needs at least {fewest[curve.method]} finite control points for "
+            f"{curve.method}, got {len(points)}",
+            "warm_start",
+        )
+    if curve.method != "composite":
+        return
+    knots = np.asarray(curve.knots if curve.knots is not None else [], dtype=np.float64)
+    clamped = (
+        knots.size == len(points) + 6
+        and bool(np.all(np.isfinite(knots)))
+        and bool(np.all(np.diff(knots) >= 0))
+        and bool(np.all(knots[:6] == 0.0))
+        and bool(np.all(knots[-6:] == 1.0))
+        and bool(np.all(np.diff(knots[5:-5]) > 0))
+    )
+    if not clamped:
+        raise PlanningError(
+            f"warm_start of a composite curve needs its clamped knot vector of "
+            f"{len(points) + 6} knots (6 zeros, increasing inner knots, 6 ones)",
+            "warm_start",
+        )
 
 
 def _requested_methods(settings: PlanSettings) -> list[CurveMethod]:
@@ -389,6 +533,12 @@ class _Outcome:
     check: CurveCheck
     within: bool
     fallback: bool
+    forward: bool = True
+
+    @property
+    def acceptable(self) -> bool:
+        """Collision-free, within the curvature limit, and without reversals."""
+        return self.check.feasible and self.within and self.forward
 
 
 def plan(
@@ -407,8 +557,41 @@ def plan(
         PlanningError: a bad start, goal or setting (``.field`` names it).
         NoPathError: no free cell path joins start and goal, so no feasible path exists.
     """
-    with threadpool_limits(limits=1, user_api="blas"):
+    with _blas_controller().limit(limits=1, user_api="blas"):
         return _plan(grid, start, goal, settings or PlanSettings(), callback)
+
+
+@functools.cache
+def _blas_controller() -> ThreadpoolController:
+    """The process's thread pools, found once (looking them up costs milliseconds, as much
+    as a short replan's search)."""
+    return ThreadpoolController()
+
+
+def replan(
+    grid: GridMap,
+    previous: PlanResult,
+    pose: Pose,
+    settings: PlanSettings | None = None,
+    goal: ArrayLike | None = None,
+    callback: Callable[[PlanProgress], bool | None] | None = None,
+) -> PlanResult:
+    """Plan again from the robot's ``pose`` to ``goal`` (default: ``previous``'s goal),
+    continuing ``previous``'s curve (``docs/design.md``, "Poses and replanning").
+
+    ``settings`` are those of the plan (``warm_start``, ``start_heading`` and
+    ``start_curvature`` are taken from ``previous`` and ``pose``); the map's derived fields
+    are reused as long as ``grid`` is the same map object.
+    """
+    base = settings or PlanSettings()
+    target = previous.control_points[-1] if goal is None else goal
+    continued = replace(
+        base,
+        warm_start=previous.curve,
+        start_heading=pose.heading,
+        start_curvature=pose.curvature,
+    )
+    return plan(grid, pose.xy, target, continued, callback)
 
 
 def _plan(
@@ -422,32 +605,36 @@ def _plan(
     check_settings(settings, grid)
     planning_grid = grid.inflate(settings.inflation_radius)
     start_xy, goal_xy = validate_endpoints(planning_grid, start, goal)
+    sequence = np.random.SeedSequence(settings.seed)
+    seed = int(sequence.entropy)  # type: ignore[arg-type]
+    deadline = None if settings.time_budget_s is None else started + settings.time_budget_s
+    reports: list[AttemptReport] = []
+    notes: list[str] = []
+    if settings.warm_start is not None:
+        continued = _continue(
+            planning_grid, start_xy, goal_xy, settings, sequence.spawn(1)[0], callback, deadline
+        )
+        if continued is None:
+            notes.append("the previous curve has no part left after the start: planned afresh")
+        else:
+            outcome, context, report = continued
+            reports.append(report)
+            status = outcome.result.status
+            if status != "succeeded" or outcome.acceptable:
+                stop = None if status == "succeeded" else status
+                return _assemble(
+                    grid, planning_grid, outcome, settings, context, reports, seed, started, stop
+                )  # type: ignore[arg-type]
+            notes.append("the previous curve's remaining part collides: planned afresh")
     found, narrow = _find_route(grid, planning_grid, start_xy, goal_xy, settings)
-    warm = settings.initial_control_points
-    context = AttemptContext(
-        grid=planning_grid,
-        start=start_xy,
-        goal=goal_xy,
-        route=found,
-        control_points=settings.control_points,
-        waypoints=settings.waypoints,
-        degree_step=settings.degree_step,
-        max_control_points=settings.max_control_points,
-        max_pieces=settings.max_pieces,
-        bounds_margin=settings.bounds_margin,
-        warm_start=None if warm is None else np.asarray(warm, dtype=np.float64),
-        tolerance=settings.tolerance,
-    )
+    context = _context(planning_grid, start_xy, goal_xy, found, settings)
+    context.notes.extend(notes)
     schedule = _method_plan(settings, found)
     if narrow is not None:
         context.notes.append(narrow)
         schedule = [(schedule[-1][0], 1)]
     total = sum(count for _, count in schedule)
-    sequence = np.random.SeedSequence(settings.seed)
-    seed = int(sequence.entropy)  # type: ignore[arg-type]
     children = iter(sequence.spawn(total))
-    deadline = None if settings.time_budget_s is None else started + settings.time_budget_s
-    reports: list[AttemptReport] = []
     best: tuple[tuple[int, float], _Outcome] | None = None
     stop_reason: PlanStatus | None = None
     number = 0
@@ -468,26 +655,16 @@ def _plan(
             )
             result = outcome.result
             reports.append(
-                AttemptReport(
-                    outcome.encoding.method,
-                    outcome.encoding.count,
-                    len(outcome.encoding.breaks) - 1,
-                    settings.weights.penalty_ratio * settings.penalty_growth**attempt,
-                    float(result.fun),
-                    outcome.check.feasible,
-                    result.nit,
-                    result.status,
-                    result.elapsed_s,
-                )
+                _report(outcome, settings.weights.penalty_ratio * settings.penalty_growth**attempt)
             )
-            rank = (0 if outcome.check.feasible and outcome.within else 1, float(result.fun))
+            rank = (0 if outcome.acceptable else 1, float(result.fun))
             if best is None or rank < best[0]:
                 best = (rank, outcome)
             previous = Attempt(outcome.encoding, outcome.positions, outcome.check)
             if result.status != "succeeded":
                 stop_reason = result.status  # type: ignore[assignment]
                 break
-            if outcome.check.feasible and outcome.within:
+            if outcome.acceptable:
                 break
             if deadline is not None and time.perf_counter() >= deadline:
                 stop_reason = "time_budget_exhausted"
@@ -499,6 +676,100 @@ def _plan(
     return _assemble(
         grid, planning_grid, best[1], settings, context, reports, seed, started, stop_reason
     )
+
+
+def _context(
+    grid: GridMap,
+    start: FloatArray,
+    goal: FloatArray,
+    found: Route | None,
+    settings: PlanSettings,
+    tail_length: float = 0.0,
+) -> AttemptContext:
+    warm = settings.initial_control_points
+    return AttemptContext(
+        grid=grid,
+        start=start,
+        goal=goal,
+        route=found,
+        control_points=settings.control_points,
+        waypoints=settings.waypoints,
+        degree_step=settings.degree_step,
+        max_control_points=settings.max_control_points,
+        max_pieces=settings.max_pieces,
+        bounds_margin=settings.bounds_margin,
+        warm_start=None if warm is None else np.asarray(warm, dtype=np.float64),
+        tolerance=settings.tolerance,
+        ends=settings.ends,
+        tail_length=tail_length,
+    )
+
+
+def _report(outcome: _Outcome, penalty_ratio: float, continued: bool = False) -> AttemptReport:
+    result = outcome.result
+    return AttemptReport(
+        outcome.encoding.method,
+        outcome.encoding.count,
+        len(outcome.encoding.breaks) - 1,
+        penalty_ratio,
+        float(result.fun),
+        outcome.check.feasible,
+        result.nit,
+        result.status,
+        result.elapsed_s,
+        continued,
+    )
+
+
+def _continue(
+    grid: GridMap,
+    start: FloatArray,
+    goal: FloatArray,
+    settings: PlanSettings,
+    child: np.random.SeedSequence,
+    callback: Callable[[PlanProgress], bool | None] | None,
+    deadline: float | None,
+) -> tuple[_Outcome, AttemptContext, AttemptReport] | None:
+    """Continue ``settings.warm_start`` from ``start`` (``docs/design.md``, "Poses and
+    replanning"): its part from the point nearest the start, its ends moved to the new
+    ones, the swarm seeded around it (the first particle exactly at it) and refined for
+    ``replan_iterations``. None when no part of at least ``MIN_TAIL_CELLS`` cells is left,
+    or the part left cannot carry the end conditions (a fresh plan follows)."""
+    assert settings.warm_start is not None
+    method = METHODS[settings.warm_start.method]
+    previous = method.curve(settings.warm_start)
+    points = settings.warm_start.points
+    t = previous.nearest(points, start)
+    if t >= 1.0:
+        return None
+    tail = previous.tail(points, t)
+    length = float(np.linalg.norm(np.diff(tail.points, axis=0), axis=1).sum())
+    if length < MIN_TAIL_CELLS * grid.cell_size:
+        return None
+    context = _context(grid, start, goal, None, settings, length)
+    try:
+        encoding, centre = method.resume(context, tail)
+    except EndConditionError:
+        return None
+    rng = np.random.default_rng(child)
+    lower, upper = encoding.bounds[:, 0], encoding.bounds[:, 1]
+    spread = np.minimum(0.25 * (upper - lower), grid.cell_size) * settings.grid_noise
+    initial = np.clip(noisy_copies(centre, settings.swarm_size, spread, rng), lower, upper)
+    samples = settings.search_samples or method.search_samples(encoding, context)
+    outcome = _search(
+        encoding,
+        initial,
+        samples,
+        settings,
+        grid,
+        settings.weights.penalty_ratio,
+        settings.replan_iterations,
+        settings.algorithm_for(method),
+        rng,
+        _relay(callback, 1, 1, time.perf_counter()),
+        None if deadline is None else max(deadline - time.perf_counter(), 0.0),
+    )
+    return outcome, context, _report(outcome, settings.weights.penalty_ratio, continued=True)
 
 
 def _find_route(
@@ -567,40 +838,77 @@ def _attempt(
 ) -> _Outcome:
     """One optimiser run of ``method``: encoding, seeded swarm, search, exact verdict."""
     encoding = method.encoding(context, attempt, previous)
-    ratio = settings.weights.penalty_ratio * settings.penalty_growth**attempt
-    samples = settings.search_samples or method.search_samples(encoding, context)
-    cost = PathCost(
-        context.grid,
-        encoding.sampled(samples),
-        replace(settings.weights, penalty_ratio=ratio),
-        settings.clearance_for(context.grid),
-        settings.curvature_derivative,
-        np.float32 if settings.search_precision == "single" else np.float64,
-        settings.max_curvature,
-    )
     initial = None
     if settings.initialization == "grid_path":
         initial = method.seeds(
             encoding, context, rng, settings.swarm_size, settings.grid_fraction, settings.grid_noise
         )
+    return _search(
+        encoding,
+        initial,
+        settings.search_samples or method.search_samples(encoding, context),
+        settings,
+        context.grid,
+        settings.weights.penalty_ratio * settings.penalty_growth**attempt,
+        settings.iterations,
+        settings.algorithm_for(method),
+        rng,
+        relay,
+        remaining,
+    )
+
+
+def _search(
+    encoding: Encoding,
+    initial: FloatArray | None,
+    samples: int,
+    settings: PlanSettings,
+    grid: GridMap,
+    ratio: float,
+    iterations: int,
+    algorithm: str,
+    rng: np.random.Generator,
+    relay: Callable[[IterationInfo], bool | None],
+    remaining: float | None,
+) -> _Outcome:
+    """The swarm's search over ``encoding`` from ``initial``, and the exact verdict; the
+    first initial particle is returned instead when only it is feasible."""
+    cost = PathCost(
+        grid,
+        encoding.sampled(samples),
+        replace(settings.weights, penalty_ratio=ratio),
+        settings.clearance_for(grid),
+        settings.curvature_derivative,
+        np.float32 if settings.search_precision == "single" else np.float64,
+        settings.max_curvature,
+    )
+    reversal = _ReversalPenalty(cost.curve, (ratio - 1.0) * settings.weights.length)
+
+    def objective(positions: FloatArray) -> FloatArray:
+        points = encoding.control_points(positions)
+        if not encoding.layout.constrained:
+            return cost(points)
+        return cost(points) + reversal(points)
+
     result = minimize(
-        lambda positions: cost(encoding.control_points(positions)),
+        objective,
         encoding.bounds,
-        algorithm=settings.algorithm_for(method),
+        algorithm=algorithm,
         swarm_size=settings.swarm_size,
-        iterations=settings.iterations,
+        iterations=iterations,
         seed=rng,
         options=settings.algorithm_options,
         callback=relay,
         time_budget_s=remaining,
         initial_positions=initial,
     )
-    positions, check = result.x, _exact_check(context.grid, encoding, result.x, settings)
+    positions, check = result.x, _exact_check(grid, encoding, result.x, settings)
+    forward = _forward(encoding, positions)
     fallback = False
-    if not check.feasible and initial is not None:
-        seeded = _exact_check(context.grid, encoding, initial[0], settings)
-        if seeded.feasible:
-            positions, check, fallback = initial[0], seeded, True
+    if not (check.feasible and forward) and initial is not None:
+        seeded = _exact_check(grid, encoding, initial[0], settings)
+        if seeded.feasible and _forward(encoding, initial[0]):
+            positions, check, forward, fallback = initial[0], seeded, True, True
     return _Outcome(
         encoding,
         result,
@@ -608,7 +916,47 @@ def _attempt(
         check,
         _within_limit(encoding, positions, settings),
         fallback,
+        forward,
     )
+
+
+def _forward(encoding: Encoding, positions: FloatArray) -> bool:
+    """No reversal (checked only with end conditions, where the search avoids them)."""
+    if not encoding.layout.constrained:
+        return True
+    return not _reversals(encoding, encoding.control_points(positions), REVERSAL_SAMPLES)
+
+
+class _ReversalPenalty:
+    """``(rho - 1) w1 L`` for each curve whose tangent turns by more than 90 degrees between
+    neighbouring samples: a cusp, where the curve stops and turns back. With end conditions
+    the search would otherwise meet a heading that points away from the route by a tiny
+    step along it and a turn on the spot (``docs/design.md``, "Poses and replanning")."""
+
+    def __init__(self, curve: SampledCurve, weight: float) -> None:
+        count = curve.samples
+        self.tangent = np.ascontiguousarray(curve.matrix[count : 2 * count])
+        self.weights = curve.weights
+        self.weight = weight
+
+    def __call__(self, control_points: FloatArray) -> FloatArray:
+        tx = control_points[..., 0] @ self.tangent.T
+        ty = control_points[..., 1] @ self.tangent.T
+        turned = (tx[..., :-1] * tx[..., 1:] + ty[..., :-1] * ty[..., 1:] < 0).any(axis=-1)
+        length = np.hypot(tx, ty) @ self.weights
+        return np.asarray(np.where(turned, self.weight * length, 0.0))
+
+
+def _reversals(encoding: Encoding, control_points: FloatArray, samples: int) -> list[float]:
+    """Parameters where the curve turns back: its tangents at neighbouring samples (the
+    parameters of ``samples`` profile samples) more than 90 degrees apart."""
+    t, _ = encoding.sample_parameters(samples)
+    return _turns(t, encoding.evaluate(control_points, t, 1))
+
+
+def _turns(t: FloatArray, tangent: FloatArray) -> list[float]:
+    turned = np.einsum("ij,ij->i", tangent[:-1], tangent[1:]) < 0
+    return [float(v) for v in 0.5 * (t[:-1] + t[1:])[turned]]
 
 
 def _exact_check(
@@ -646,8 +994,9 @@ def _assemble(
 ) -> PlanResult:
     encoding, result, check = outcome.encoding, outcome.result, outcome.check
     points = encoding.control_points(outcome.positions)
-    rough = encoding.profile(points, 257)
-    samples = _output_samples(settings, planning_grid, float(rough.s[-1]))
+    knots = np.unique(np.concatenate([encoding.breaks, np.linspace(0.0, 1.0, 33)]))
+    length = float(encoding.arc_length(points, knots)[-1])
+    samples = _output_samples(settings, planning_grid, length)
     if isinstance(encoding, CubicSegments):
         samples = max(2, math.ceil(samples / (len(encoding.breaks) - 1)))
     profile = encoding.profile(points, samples)
@@ -676,18 +1025,32 @@ def _assemble(
     cost["infeasible_samples"] = int(breakdown.infeasible_samples)
     max_kappa = float(np.max(np.abs(profile.curvature)))
     within = settings.max_curvature is None or max_kappa <= settings.max_curvature
+    reversals: list[float] = []
+    if encoding.layout.constrained:
+        heading = np.stack([np.cos(profile.heading), np.sin(profile.heading)], axis=-1)
+        reversals = _turns(profile.t, heading)
     if not check.feasible:
         min_clearance = 0.0
     elif planning_grid is grid:
         min_clearance = check.min_clearance  # already measured on the same map
     else:
         min_clearance = clearance(grid, profile.points)
-    status: PlanStatus = stop_reason or ("succeeded" if check.feasible and within else "infeasible")
-    pieces = None if isinstance(encoding, BezierCurve) else encoding.pieces(points)
+    acceptable = check.feasible and within and not reversals
+    status: PlanStatus = stop_reason or ("succeeded" if acceptable else "infeasible")
+    all_pieces = encoding.pieces(points)
+    pieces = None if isinstance(encoding, BezierCurve) else all_pieces
     jumps = (None, None) if pieces is None else joint_jumps(pieces)
     notes = list(context.notes)
+    continued = any(report.continued for report in reports) and context.route is None
+    if continued:
+        notes.insert(0, "continues the previous curve from the point nearest the start")
     if outcome.fallback:
-        notes.append("the optimised curve collided, so the seeded curve is returned")
+        notes.append("the optimised curve collided or turned back, so the seeded curve is returned")
+    if not check.feasible:
+        notes.extend(_end_reasons(planning_grid, encoding, check, settings))
+    elif reversals:
+        notes.append(_reversal_reason(encoding, reversals, settings))
+    resolution = settings.resolution_for(planning_grid)
     return PlanResult(
         control_points=points,
         t=profile.t,
@@ -709,17 +1072,93 @@ def _assemble(
         algorithm=result.algorithm,
         method=encoding.method,
         requested_method=settings.method,
+        poses=_poses(all_pieces, points, resolution),
+        path_resolution=resolution,
+        frame_id=settings.frame_id,
+        continued=continued,
         iterations=result.nit,
         status=status,
         message=_message(status, check, within, settings, reports, notes),
+        reversals=reversals,
         elapsed_s=time.perf_counter() - started,
         attempts=reports,
-        grid_path=context.route.cells,
-        grid_length=context.route.grid_length,
+        grid_path=[] if context.route is None else context.route.cells,
+        grid_length=0.0 if context.route is None else context.route.grid_length,
         segments=pieces,
         knots=getattr(encoding, "knots", None),
         joint_curvature_jumps=jumps[0],
         joint_curvature_derivative_jumps=jumps[1],
+    )
+
+
+def _poses(pieces: FloatArray, control_points: FloatArray, spacing: float) -> FloatArray:
+    """The poses every ``spacing``, the first and last exactly at the curve's ends (its end
+    control points; a composite curve's pieces hold them only to rounding)."""
+    poses = along_arc_length(pieces, spacing)
+    poses[0, :2], poses[-1, :2] = control_points[0], control_points[-1]
+    return poses
+
+
+def _end_reasons(
+    grid: GridMap, encoding: Encoding, check: CurveCheck, settings: PlanSettings
+) -> list[str]:
+    """Why a curve that meets its end conditions collides, for each end it collides near.
+
+    A collision at ``t`` below the start's reach (above the goal's, see
+    :meth:`~planner_core.curves.Encoding.reach`) lies where the end's fixed control points
+    hold the curve; the note names the condition and how far the planning grid stays free
+    along the heading from that end (``AHEAD_CELLS`` cells are looked at).
+    """
+    reach = encoding.reach()
+    reasons = []
+    for index, (end, condition) in enumerate(zip(ENDS, settings.ends, strict=True)):
+        if condition.heading is None:
+            continue
+        near = [v for v in check.violations if (v[0] < reach[0] if index == 0 else v[1] > reach[1])]
+        what = f"{end} heading {condition.heading:.6g} rad"
+        if condition.curvature is not None:
+            what += f" and curvature {condition.curvature:.6g}"
+        if not near:
+            reasons.append(f"the {what} is held")
+            continue
+        sign = 1.0 if index == 0 else -1.0
+        origin = encoding.start if index == 0 else encoding.goal
+        direction = sign * np.array([math.cos(condition.heading), math.sin(condition.heading)])
+        step = grid.cell_size / 8
+        distance = np.arange(1, round(8 * AHEAD_CELLS) + 1) * step
+        free = grid.points_feasible(origin + distance[:, None] * direction)
+        verb = "leaves the start" if index == 0 else "reaches the goal"
+        text = (
+            f"it collides where the {what} holds the curve "
+            f"(t {'<' if index == 0 else '>'} {reach[index]:.3f}): no collision-free curve "
+            f"that {verb} that way was found"
+        )
+        if not free.all():
+            blocked = float(distance[int(np.argmin(free))])
+            side = "ahead of the start" if index == 0 else "before the goal"
+            text += (
+                f"; the planning grid (the map inflated by the robot radius) is blocked "
+                f"within {blocked:.4g} {side} along that heading"
+            )
+        reasons.append(text)
+    return reasons
+
+
+def _reversal_reason(encoding: Encoding, reversals: list[float], settings: PlanSettings) -> str:
+    """Why a collision-free curve that meets its end conditions is refused: it turns back."""
+    reach = encoding.reach()
+    ends = [
+        name
+        for index, (name, condition) in enumerate(zip(ENDS, settings.ends, strict=True))
+        if condition.heading is not None
+        and any((t < reach[0]) if index == 0 else (t > reach[1]) for t in reversals)
+    ]
+    held = " and ".join(f"the {name} heading" for name in ends) or "the end conditions"
+    where = ", ".join(f"{t:.4f}" for t in reversals[:5])
+    return (
+        f"the curve turns back on itself at t {where} (a cusp, where the robot would stop and "
+        f"turn on the spot): no collision-free curve was found that meets {held} and keeps "
+        "moving forward"
     )
 
 
@@ -755,4 +1194,6 @@ def _message(
             f"no feasible curve found in {len(reports)} attempt(s) ({tried}); "
             f"collides at {where}{extra}"
         )
-    return f"best curve exceeds max_curvature {settings.max_curvature} ({tried}){extra}"
+    if not within:
+        return f"best curve exceeds max_curvature {settings.max_curvature} ({tried}){extra}"
+    return f"no curve without a reversal found in {len(reports)} attempt(s) ({tried}){extra}"

@@ -1,0 +1,179 @@
+"""Replanning: a previous curve's remaining part continued from the robot's pose."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from planner_core.curves import BezierCurve, CompositeCurve, CubicSegments, Curve, Encoding
+from planner_core.grid_map import BUILTIN_MAPS, GridMap
+from planner_core.methods import METHODS, AttemptContext
+from planner_core.planner import PlanningError, PlanResult, PlanSettings, plan, replan
+from planner_core.poses import Pose
+
+CASES = BUILTIN_MAPS["paper_fig3"].cases
+QUICK = {"iterations": 60, "swarm_size": 30}
+
+
+def _polygon(seed: int = 0, count: int = 14) -> np.ndarray:
+    steps = np.random.default_rng(seed).normal(size=(count, 2)) + [1.0, 0.0]
+    return np.cumsum(steps, axis=0)
+
+
+def _curves() -> list[tuple[Encoding, np.ndarray]]:
+    polygon = _polygon()
+    composite = CompositeCurve.through(polygon, np.zeros((2 * (len(polygon) - 2), 2)))
+    bezier_points = _polygon(1, 8)
+    bezier = BezierCurve(bezier_points[0], bezier_points[-1], 6, np.zeros((12, 2)))
+    return [(bezier, bezier_points), (composite, polygon)]
+
+
+@pytest.mark.parametrize("index", [0, 1], ids=["bezier", "composite"])
+@pytest.mark.parametrize("t", [0.0, 0.31, 0.5, 0.97])
+def test_the_tail_is_the_same_curve_from_t_on(index: int, t: float) -> None:
+    encoding, points = _curves()[index]
+    tail = encoding.tail(points, t)
+    follow = METHODS[tail.method].curve(tail)
+    u = np.linspace(0.0, 1.0, 41)
+    np.testing.assert_allclose(
+        follow.evaluate(tail.points, u, 0), encoding.evaluate(points, t + u * (1 - t), 0), atol=1e-9
+    )
+    if index == 1 and t > 0:  # a knot at t inserted p times: fewer pieces as t grows
+        assert len(tail.points) <= len(points) and tail.knots is not None
+        assert tail.knots[:6] == (0.0,) * 6 and tail.knots[-6:] == (1.0,) * 6
+
+
+def test_the_tail_at_an_existing_knot_is_exact() -> None:
+    encoding, points = _curves()[1]
+    assert isinstance(encoding, CompositeCurve)
+    knot = float(encoding.knots[8])
+    tail = encoding.tail(points, knot)
+    follow = METHODS["composite"].curve(tail)
+    u = np.linspace(0.0, 1.0, 21)
+    np.testing.assert_allclose(
+        follow.evaluate(tail.points, u, 0),
+        encoding.evaluate(points, knot + u * (1 - knot), 0),
+        atol=1e-9,
+    )
+
+
+def test_cubic_segments_tail_keeps_the_way_points_ahead() -> None:
+    points = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 4.0], [8.0, 4.0], [8.0, 8.0]])
+    encoding = CubicSegments(points[0], points[-1], 3, np.zeros((6, 2)))
+    at = encoding.evaluate(points, [0.1], 0)[0]
+    tail = encoding.tail(points, 0.1)  # on the first, straight piece
+    np.testing.assert_allclose(tail.points, np.vstack([at, points[1:]]))
+    late = encoding.tail(points, 0.95)  # on the last piece: only the goal is ahead
+    assert len(late.points) == 2 and tuple(late.points[-1]) == (8.0, 8.0)
+
+
+@pytest.mark.parametrize("index", [0, 1], ids=["bezier", "composite"])
+def test_nearest_finds_the_parameter_of_a_point_beside_the_curve(index: int) -> None:
+    encoding, points = _curves()[index]
+    for t in (0.0, 0.2, 0.55, 1.0):
+        on = encoding.evaluate(points, [t], 0)[0]
+        tangent = encoding.evaluate(points, [t], 1)[0]
+        beside = on + 1e-3 * np.array([-tangent[1], tangent[0]]) / np.linalg.norm(tangent)
+        assert encoding.nearest(points, beside) == pytest.approx(t, abs=1e-6)
+
+
+def _pose_on(result: PlanResult, s: float) -> tuple[Pose, float]:
+    """The robot on ``result``'s curve at arc length ``s`` (heading and curvature exact)."""
+    t = float(np.interp(s, result.s, result.t))
+    curve = METHODS[result.method].curve(result.curve)
+    points = result.control_points
+    point = curve.evaluate(points, [t], 0)[0]
+    first, second = (curve.evaluate(points, [t], k)[0] for k in (1, 2))
+    heading = math.atan2(first[1], first[0])
+    kappa = float((first[0] * second[1] - first[1] * second[0]) / np.hypot(*first) ** 3)
+    return Pose(float(point[0]), float(point[1]), heading, kappa), t
+
+
+@pytest.mark.parametrize("method", ["bezier", "composite"])
+def test_the_continuation_starts_from_the_previous_curve_exactly(
+    paper_map: GridMap, method: str
+) -> None:
+    start, goal = CASES["I"]
+    previous = plan(paper_map, start, goal, PlanSettings(seed=1, method=method, **QUICK))  # type: ignore[arg-type]
+    pose, t = _pose_on(previous, 40.0)
+    settings = PlanSettings(start_heading=pose.heading, start_curvature=pose.curvature)
+    context = AttemptContext(
+        grid=paper_map, start=np.array(pose.xy), goal=np.array(goal, dtype=float), route=None,
+        control_points=7, waypoints=5, degree_step=2, max_control_points=25, max_pieces=64,
+        bounds_margin=None, warm_start=None, tolerance=1e-6, ends=settings.ends,
+    )  # fmt: skip
+    previous_curve = METHODS[method].curve(previous.curve)
+    tail = previous_curve.tail(previous.control_points, t)
+    encoding, particle = METHODS[method].resume(context, tail)
+    np.testing.assert_allclose(encoding.control_points(particle), tail.points, atol=1e-9)
+    assert np.all(encoding.bounds[:, 0] <= particle) and np.all(particle <= encoding.bounds[:, 1])
+
+
+@pytest.mark.parametrize("method", ["bezier", "composite"])
+def test_replan_from_a_pose_on_the_path_continues_it(paper_map: GridMap, method: str) -> None:
+    start, goal = CASES["I"]
+    settings = PlanSettings(seed=1, method=method, **QUICK)  # type: ignore[arg-type]
+    previous = plan(paper_map, start, goal, settings)
+    pose, _ = _pose_on(previous, 40.0)
+    result = replan(paper_map, previous, pose, replace(settings, seed=2))
+    assert result.continued and result.feasible and result.status == "succeeded"
+    assert result.method == method and result.grid_path == [] and len(result.attempts) == 1
+    assert result.attempts[0].continued and result.attempts[0].iterations == 20
+    assert "continues the previous curve" in result.message
+    assert abs(math.remainder(result.heading[0] - pose.heading, math.tau)) < 1e-9  # type: ignore[operator]
+    assert result.curvature[0] == pytest.approx(pose.curvature, rel=1e-9, abs=1e-12)
+    np.testing.assert_array_equal(result.control_points[-1], goal)
+    # the continued path stays close to where the previous one was going
+    ahead = previous.s >= 40.0
+    old = np.stack([previous.x[ahead], previous.y[ahead]], axis=-1)
+    new = np.stack([result.x, result.y], axis=-1)
+    gaps = np.linalg.norm(new[:, None, :] - old[None, :, :], axis=-1).min(axis=1)
+    assert gaps.max() < paper_map.cell_size
+    again = replan(paper_map, previous, pose, replace(settings, seed=2))
+    np.testing.assert_array_equal(again.control_points, result.control_points)
+
+
+def test_replan_plans_afresh_where_the_remaining_part_collides(paper_map: GridMap) -> None:
+    start, goal = CASES["I"]
+    settings = PlanSettings(seed=1, method="composite", **QUICK)
+    previous = plan(paper_map, start, goal, settings)
+    pose, _ = _pose_on(previous, 30.0)
+    ahead = np.interp(120.0, previous.s, previous.x), np.interp(120.0, previous.s, previous.y)
+    blocked = paper_map.blocked.copy()
+    row, col = int(ahead[1] // 10), int(ahead[0] // 10)
+    blocked[row, col] = True  # a new obstacle on the remaining part
+    changed = GridMap(blocked, paper_map.cell_size)
+    result = replan(changed, previous, pose, settings)
+    assert not result.continued and result.attempts[0].continued
+    assert not result.attempts[0].feasible and len(result.attempts) >= 2
+    assert "remaining part collides: planned afresh" in result.message
+    assert result.grid_path and result.feasible
+    assert abs(math.remainder(result.heading[0] - pose.heading, math.tau)) < 1e-9  # type: ignore[operator]
+
+
+def test_a_robot_at_the_end_of_the_previous_curve_plans_afresh(paper_map: GridMap) -> None:
+    start, goal = CASES["I"]
+    settings = PlanSettings(seed=1, method="bezier", **QUICK)
+    previous = plan(paper_map, start, goal, settings)
+    near_goal = Pose(152.0, 152.0, math.pi / 4)
+    result = replan(paper_map, previous, near_goal, settings, goal=(5.0, 155.0))
+    assert not result.continued and "no part left" in result.message
+
+
+@pytest.mark.parametrize(
+    ("curve", "text"),
+    [
+        (Curve("composite", ((0.0, 0.0),) * 6, None), "knot vector"),
+        (Curve("composite", ((0.0, 0.0),) * 6, (0.0,) * 12), "knot vector"),
+        (Curve("spline", ((0.0, 0.0),) * 6), "method must be one of"),
+        (Curve("bezier", ((0.0, 0.0), (1.0, 1.0))), "at least 3"),
+        (Curve("bezier", ((0.0, 0.0), (math.nan, 1.0), (2.0, 2.0))), "finite"),
+    ],
+)
+def test_a_bad_warm_start_names_the_field(paper_map: GridMap, curve: Curve, text: str) -> None:
+    with pytest.raises(PlanningError, match=text) as error:
+        plan(paper_map, (5, 5), (155, 155), PlanSettings(seed=1, warm_start=curve))
+    assert error.value.field == "warm_start"
