@@ -3,7 +3,8 @@
 ``pathplan plan`` builds a plan request, the same JSON as ``POST /v1/plans`` takes, from
 ``--request``, ``--map``, ``--start``/``--goal``, ``--seed`` and ``--set group.field=value``
 (the API's names), checks it with the API's own model and limits, plans, prints the verdict
-and the cost, and writes the API's ``PlanResult`` JSON (``--out``) and a figure (``--plot``).
+and the cost, and writes the API's ``PlanResult`` JSON (``--out``), its ROS ``nav_msgs/Path``
+(``--nav-path``) and a figure (``--plot``).
 Exit status: 0 feasible, 1 infeasible (or no free path at all), 2 bad input.
 
 It needs neither FastAPI nor uvicorn; ``--plot`` needs matplotlib.
@@ -57,13 +58,17 @@ class InputError(Exception):
 
 
 def _point(text: str) -> dict[str, float]:
-    """``x,y`` as the request's point object."""
+    """``x,y`` or ``x,y,heading`` (radians) as the request's pose object."""
     parts = text.split(",")
     try:
-        x, y = (float(part) for part in parts)
+        values = [float(part) for part in parts]
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected x,y in map units, got {text!r}") from None
-    return {"x": x, "y": y}
+        values = []
+    if len(values) not in (2, 3):
+        raise argparse.ArgumentTypeError(
+            f"expected x,y or x,y,heading (map units, radians), got {text!r}"
+        )
+    return dict(zip(("x", "y", "heading"), values, strict=False))
 
 
 def _setting(text: str) -> tuple[list[str], Any]:
@@ -248,6 +253,11 @@ def plan_command(args: argparse.Namespace) -> int:
     if args.out:
         _write_json(args.out, plan_result_json(planned[0].result, planned[0].request))
         print(f"result: {args.out}")
+    if args.nav_path:
+        _write_json(
+            args.nav_path, plan_result_json(planned[0].result, planned[0].request)["nav_msgs_path"]
+        )
+        print(f"nav_msgs/Path: {args.nav_path}")
     if args.compare_out and len(planned) > 1:
         _write_json(args.compare_out, plan_result_json(planned[1].result, planned[1].request))
         print(f"comparison result: {args.compare_out}")
@@ -373,6 +383,8 @@ examples:
   pathplan plan --map tb3_sandbox.yaml --start=-2,-0.5 --goal 1.5,1 \\
       --set search.inflation_radius=0.22 --out result.json
   pathplan plan --request req.json --set curve.control_points=9
+  pathplan plan --map tb3_sandbox.yaml --start=-2,-0.5,1.57 --goal=1.5,1,0 \\
+      --set search.inflation_radius=0.22 --nav-path path.json
 
 negative coordinates need the = form: --start=-2,-0.5
 exit status: 0 feasible, 1 infeasible, 2 bad input
@@ -412,8 +424,12 @@ def build_parser() -> argparse.ArgumentParser:
         "or a .json file holding a request's map object",
     )
     p.add_argument("--case", choices=["I", "II"], help="a built-in map's reference start/goal")
-    p.add_argument("--start", type=_point, metavar="X,Y", help="start, map units")
-    p.add_argument("--goal", type=_point, metavar="X,Y", help="goal, map units")
+    p.add_argument(
+        "--start", type=_point, metavar="X,Y[,H]", help="start, map units (heading H, radians)"
+    )
+    p.add_argument(
+        "--goal", type=_point, metavar="X,Y[,H]", help="goal, map units (heading H, radians)"
+    )
     p.add_argument("--seed", type=int, help="optimizer.seed (default: drawn, and printed)")
     p.add_argument("--paper", action="store_true", help="search.paper_method=true")
     p.add_argument(
@@ -434,6 +450,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--out", metavar="RESULT.json", help="write the API's PlanResult JSON")
     p.add_argument("--compare-out", metavar="RESULT.json", help="the comparison's PlanResult")
+    p.add_argument(
+        "--nav-path",
+        metavar="PATH.json",
+        help="write the path as a ROS nav_msgs/Path (frame and spacing: --set ros.frame_id=, "
+        "--set ros.path_resolution=)",
+    )
     p.add_argument("--plot", metavar="PATH", help="write a PNG/SVG of the path and its curvature")
     p.set_defaults(handler=plan_command)
     return parser

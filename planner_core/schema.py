@@ -7,6 +7,14 @@
 planned raises :class:`RequestError`, which names the field (``body.start``, ...) and says
 whether it is invalid or over a size limit; the service answers it as problem+json, the CLI
 with exit status 2.
+
+Start and goal are poses: ``{"x", "y"}`` with an optional ``heading`` (and ``curvature``), or
+a ROS ``geometry_msgs/Pose`` ``{"position", "orientation"}``, read as the planar pose whose
+heading is its yaw (the normalised request holds that form). The
+result carries its path as a ROS ``nav_msgs/Path`` too (:func:`nav_msgs_path`). A request's
+``warm_start`` is a previous curve (``{"method", "control_points", "knots"}``) or, in the
+service only, ``{"plan_id"}``, which the service replaces by that plan's curve before
+:func:`prepare_plan` (``docs/design.md``, "Poses and replanning").
 """
 
 from __future__ import annotations
@@ -16,9 +24,18 @@ from dataclasses import asdict, dataclass, replace
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Discriminator,
+    Field,
+    Tag,
+    model_validator,
+)
 
 from planner_core.cost import CostWeights
+from planner_core.curves import Curve
 from planner_core.grid_map import BUILTIN_MAPS, DEFAULT_MAX_CELLS, GridMap, MapError
 from planner_core.kinematics import wheel_profile
 from planner_core.methods import COMPOSITE_SAMPLES_CAP
@@ -31,6 +48,7 @@ from planner_core.planner import (
     validate_endpoints,
 )
 from planner_core.planner import PlanResult as PlannedPath
+from planner_core.poses import quaternion_yaw, yaw_quaternion
 
 AlgorithmName = Literal["improved_pso", "fopso", "pso_ldiw", "pso_tvac", "sdpso", "mdpso"]
 BuiltinName = Literal["paper_fig3"]
@@ -53,6 +71,74 @@ class Point(Strict):
 
     x: Finite
     y: Finite
+
+
+class PlanarPose(Strict):
+    """A pose in map units: the point, and optionally the path's heading and curvature there."""
+
+    x: Finite
+    y: Finite
+    heading: Finite | None = Field(
+        None,
+        description="radians, ROS yaw (counter-clockwise from +x): the path leaves the start "
+        "(reaches the goal) along it; none leaves it free",
+    )
+    curvature: Finite | None = Field(
+        None,
+        description="signed path curvature there, 1 / map unit (positive turning left, e.g. "
+        "angular / linear velocity); needs heading",
+    )
+
+
+class RosPoint(Strict):
+    """``geometry_msgs/Point`` (z is ignored)."""
+
+    x: Finite
+    y: Finite
+    z: Finite = 0.0
+
+
+class RosQuaternion(Strict):
+    """``geometry_msgs/Quaternion``, a unit quaternion (within 1 %)."""
+
+    x: Finite
+    y: Finite
+    z: Finite
+    w: Finite
+
+    @model_validator(mode="after")
+    def _unit(self) -> RosQuaternion:
+        quaternion_yaw(self.x, self.y, self.z, self.w)
+        return self
+
+
+class RosPose(Strict):
+    """A ROS ``geometry_msgs/Pose`` as rosbridge sends it; its yaw is the heading."""
+
+    position: RosPoint
+    orientation: RosQuaternion
+    curvature: Finite | None = Field(
+        None, description="signed path curvature there, 1 / map unit (not part of the ROS type)"
+    )
+
+
+def _planar(value: Any) -> Any:
+    """A ``geometry_msgs/Pose`` object as the planar pose it means (heading: its yaw)."""
+    if not isinstance(value, dict) or "position" not in value:
+        return value
+    pose = RosPose.model_validate(value)
+    q = pose.orientation
+    return {
+        "x": pose.position.x,
+        "y": pose.position.y,
+        "heading": quaternion_yaw(q.x, q.y, q.z, q.w),
+        "curvature": pose.curvature,
+    }
+
+
+EndPose = Annotated[
+    PlanarPose, BeforeValidator(_planar, json_schema_input_type=PlanarPose | RosPose)
+]
 
 
 class BuiltinMap(Strict):
@@ -162,6 +248,9 @@ class OptimizerOptions(Strict):
     )
     swarm_size: int = Field(50, ge=2, le=10_000)
     iterations: int = Field(100, ge=1, le=1_000_000)
+    replan_iterations: int = Field(
+        20, ge=1, le=1_000_000, description="iterations refining a warm_start's remaining part"
+    )
     seed: int | None = Field(None, ge=0, le=2**63 - 1, description="echoed in the result")
     options: dict[str, Any] = Field(default_factory=dict, description="algorithm options")
 
@@ -204,6 +293,50 @@ class SearchOptions(Strict):
     )
 
 
+class WarmStartPlan(Strict):
+    """A previous plan of this service to continue, by its job id (the service only)."""
+
+    plan_id: str = Field(pattern=r"^[0-9a-f]{32}$", description="a succeeded plan job's id")
+
+
+class WarmStartCurve(Strict):
+    """A previous curve to continue: a plan result's ``method``, ``control_points`` and
+    ``knots``."""
+
+    method: Literal["bezier", "composite", "cubic_segments"]
+    control_points: list[Annotated[list[Finite], Field(min_length=2, max_length=2)]] = Field(
+        min_length=2
+    )
+    knots: list[Finite] | None = Field(None, description="the composite curve's knot vector")
+
+
+def _warm_kind(value: Any) -> str | None:
+    if isinstance(value, BaseModel):
+        return "plan" if isinstance(value, WarmStartPlan) else "curve"
+    if isinstance(value, dict):
+        return "plan" if "plan_id" in value else "curve"
+    return None
+
+
+WarmStart = Annotated[
+    Annotated[WarmStartPlan, Tag("plan")] | Annotated[WarmStartCurve, Tag("curve")],
+    Discriminator(_warm_kind),
+]
+
+
+class RosOutput(Strict):
+    """The result's ``nav_msgs/Path``: its frame and the spacing of its poses."""
+
+    frame_id: str = Field(
+        "map", pattern=r"^[A-Za-z0-9_./-]{1,256}$", description="header.frame_id of the path"
+    )
+    path_resolution: Positive | None = Field(
+        None,
+        description="arc length between the poses, map units (default: the map's cell size, "
+        "one pose per cell as Nav2's planners)",
+    )
+
+
 class KinematicsOptions(Strict):
     """Differential drive: wheel speeds along the path (Eqs. 6-8, usual form of Eq. 6)."""
 
@@ -239,15 +372,24 @@ class PlanRequest(Strict):
     )
 
     map: MapSpec
-    start: Point
-    goal: Point
+    start: EndPose
+    goal: EndPose
     curve: CurveOptions = Field(default_factory=CurveOptions)
     optimizer: OptimizerOptions = Field(default_factory=OptimizerOptions)
     weights: Weights = Field(default_factory=Weights)
     search: SearchOptions = Field(default_factory=SearchOptions)
     initial_control_points: list[Point] | None = Field(
-        None, min_length=2, description="warm start, e.g. the previous plan's control points"
+        None,
+        min_length=2,
+        description="a shape hint seeding a quarter of the swarm (read as a Bezier curve's "
+        "control points); warm_start continues a previous plan instead",
     )
+    warm_start: WarmStart | None = Field(
+        None,
+        description="replanning: continue this previous plan's curve from the point nearest "
+        "the start (only where it collides is a fresh plan made)",
+    )
+    ros: RosOutput = Field(default_factory=RosOutput)
     kinematics: KinematicsOptions | None = None
     time_budget_s: Positive | None = Field(None, description="stop with the best curve so far")
 
@@ -281,6 +423,42 @@ class Violation(BaseModel):
     t_start: float
     t_end: float
     cell: int = Field(description="blocked cell number, -1 for the map edge")
+
+
+class RosTime(BaseModel):
+    """``builtin_interfaces/Time``."""
+
+    sec: int
+    nanosec: int
+
+
+class RosHeader(BaseModel):
+    """``std_msgs/Header``: the stamp is 0 (the latest transform), the frame the request's."""
+
+    stamp: RosTime
+    frame_id: str
+
+
+class GeometryPose(BaseModel):
+    """``geometry_msgs/Pose``."""
+
+    position: RosPoint
+    orientation: RosQuaternion
+
+
+class PoseStamped(BaseModel):
+    """``geometry_msgs/PoseStamped``."""
+
+    header: RosHeader
+    pose: GeometryPose
+
+
+class NavMsgsPath(BaseModel):
+    """``nav_msgs/Path``: poses along the curve every ``ros.path_resolution`` of arc length
+    and at the goal, oriented along the path."""
+
+    header: RosHeader
+    poses: list[PoseStamped]
 
 
 class Wheels(BaseModel):
@@ -319,6 +497,16 @@ class PlanResult(BaseModel):
     grid_path: list[int]
     segments: list[list[list[float]]] | None = None
     joint_curvature_jumps: list[float] | None = None
+    knots: list[float] | None = Field(None, description="the composite curve's knot vector")
+    continued: bool = Field(
+        False, description="the curve continues warm_start (no fresh plan was needed)"
+    )
+    reversals: list[float] = Field(
+        default_factory=list,
+        description="t where a curve with a start or goal heading turns back on itself (a "
+        "cusp: the robot would stop and turn on the spot); such a result is infeasible",
+    )
+    nav_msgs_path: NavMsgsPath
     wheels: Wheels | None = None
 
 
@@ -395,6 +583,17 @@ def build_map(spec: MapSpec, max_cells: int = DEFAULT_MAX_CELLS) -> GridMap:
         raise RequestError(str(exc), field) from exc
 
 
+def warm_curve(warm: WarmStartPlan | WarmStartCurve) -> Curve:
+    """The curve a ``warm_start`` names; a plan id must have been resolved (by the service)."""
+    if isinstance(warm, WarmStartPlan):
+        raise RequestError(
+            "a warm_start plan_id is resolved by the service; pass the previous result's "
+            "method, control_points and knots instead",
+            "body.warm_start.plan_id",
+        )
+    return Curve.of(warm.method, warm.control_points, warm.knots)
+
+
 def plan_settings(request: PlanRequest) -> PlanSettings:
     """PlanSettings for a request (the paper method when ``search.paper_method``)."""
     curve, opt, search = request.curve, request.optimizer, request.search
@@ -419,7 +618,15 @@ def plan_settings(request: PlanRequest) -> PlanSettings:
         "weights": CostWeights(**weights),
         "inflation_radius": search.inflation_radius,
         "time_budget_s": request.time_budget_s,
+        "replan_iterations": opt.replan_iterations,
+        "path_resolution": request.ros.path_resolution,
+        "frame_id": request.ros.frame_id,
     }
+    for name in ("start", "goal"):
+        pose = getattr(request, name)
+        overrides[f"{name}_heading"], overrides[f"{name}_curvature"] = pose.heading, pose.curvature
+    if request.warm_start is not None:
+        overrides["warm_start"] = warm_curve(request.warm_start)
     if curve.search_samples is not None:
         overrides["search_samples"] = curve.search_samples
     optional = ("initialization", "grid_fraction", "max_attempts", "degree_step", "clearance")
@@ -463,13 +670,23 @@ _FIELD_GROUPS = {
     "iterations": "optimizer",
     "algorithm": "optimizer",
     "algorithm_options": "optimizer",
+    "replan_iterations": "optimizer",
+    "path_resolution": "ros",
+    "frame_id": "ros",
+}
+_POSE_FIELDS = {
+    f"{end}_{part}": f"body.{end}.{part}"
+    for end in ("start", "goal")
+    for part in ("heading", "curvature")
 }
 
 
 def _settings_field(name: str) -> str:
     """The request field of a PlanSettings name, as the API names it."""
-    if name in ("start", "goal"):
+    if name in ("start", "goal", "warm_start"):
         return f"body.{name}"
+    if name in _POSE_FIELDS:
+        return _POSE_FIELDS[name]
     if name == "algorithm_options":
         return "body.optimizer.options"
     return f"body.{_FIELD_GROUPS.get(name, 'search')}.{name}"
@@ -512,6 +729,26 @@ def _floats(values: Any) -> list[float]:
     return [float(v) if math.isfinite(v) else 0.0 for v in np.asarray(values, dtype=float)]
 
 
+def nav_msgs_path(poses: Any, frame_id: str) -> dict[str, Any]:
+    """A ``nav_msgs/Path`` of ``(x, y, yaw)`` poses in ``frame_id`` (stamps 0: the latest)."""
+    array = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
+    header = {"stamp": {"sec": 0, "nanosec": 0}, "frame_id": frame_id}
+    quaternions = yaw_quaternion(array[:, 2]).tolist()
+    return {
+        "header": header,
+        "poses": [
+            {
+                "header": header,
+                "pose": {
+                    "position": {"x": x, "y": y, "z": 0.0},
+                    "orientation": {"x": qx, "y": qy, "z": qz, "w": qw},
+                },
+            }
+            for (x, y), (qx, qy, qz, qw) in zip(array[:, :2].tolist(), quaternions, strict=True)
+        ],
+    }
+
+
 def plan_result_json(result: PlannedPath, request: PlanRequest) -> dict[str, Any]:
     """The ``PlanResult`` JSON of a planned path (with wheel speeds if the request asks)."""
     body: dict[str, Any] = {
@@ -546,6 +783,10 @@ def plan_result_json(result: PlannedPath, request: PlanRequest) -> dict[str, Any
         "joint_curvature_jumps": None
         if result.joint_curvature_jumps is None
         else _floats(result.joint_curvature_jumps),
+        "knots": None if result.knots is None else result.knots.tolist(),
+        "continued": result.continued,
+        "reversals": list(result.reversals),
+        "nav_msgs_path": nav_msgs_path(result.poses, result.frame_id),
         "wheels": None,
     }
     if request.kinematics is not None:

@@ -7,6 +7,7 @@ iterations) so the tests stay quick on a shared machine.
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
 from collections.abc import Iterator
@@ -392,3 +393,32 @@ def test_cli_runs_without_the_service_extra() -> None:
     )
     assert done.returncode in (0, 1), done.stderr
     assert "feasible" in done.stdout.lower() and "loaded: []" in done.stdout
+
+
+def test_a_start_heading_and_the_nav_msgs_path(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    nav = tmp_path / "path.json"
+    code, text, _ = _run(
+        capsys,
+        "--map",
+        "paper_fig3",
+        "--start=5,5,0.5",
+        "--goal=155,155,1.0",
+        "--seed",
+        "1",
+        "--nav-path",
+        str(nav),
+        "--set",
+        "ros.frame_id=odom",
+        *QUICK,
+    )
+    assert code == 0 and f"nav_msgs/Path: {nav}" in text
+    path = json.loads(nav.read_text())
+    assert path["header"]["frame_id"] == "odom"
+    first = path["poses"][0]["pose"]
+    assert first["position"] == {"x": 5.0, "y": 5.0, "z": 0.0}
+    assert first["orientation"]["z"] == pytest.approx(math.sin(0.25), abs=1e-12)
+    with pytest.raises(SystemExit) as bad:
+        main(["plan", "--map", "paper_fig3", "--start", "5,5,1,2", "--goal", "9,9"])
+    assert bad.value.code == 2 and "x,y or x,y,heading" in capsys.readouterr().err

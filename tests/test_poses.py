@@ -21,6 +21,7 @@ from planner_core.planner import (
     plan,
 )
 from planner_core.poses import along_arc_length, quaternion_yaw, yaw_quaternion
+from planner_core.schema import PlanRequest, plan_result_json, prepare_plan
 
 CASES = BUILTIN_MAPS["paper_fig3"].cases
 ENDS = (EndCondition(0.3, 0.02), EndCondition(-2.0, -0.01))
@@ -223,3 +224,76 @@ def test_quaternions_round_trip_and_bad_ones_are_refused() -> None:
     for bad in ((0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 1.0, 1.0)):
         with pytest.raises(ValueError, match="unit quaternion"):
             quaternion_yaw(*bad)
+
+
+def _ros_pose(x: float, y: float, yaw: float) -> dict:  # type: ignore[type-arg]
+    qx, qy, qz, qw = yaw_quaternion(yaw).tolist()
+    return {
+        "position": {"x": x, "y": y, "z": 0.0},
+        "orientation": {"x": qx, "y": qy, "z": qz, "w": qw},
+    }
+
+
+def test_a_ros_pose_in_gives_its_quaternion_back_in_the_nav_msgs_path() -> None:
+    request = PlanRequest.model_validate(
+        {
+            "map": {"builtin": "paper_fig3"},
+            "start": _ros_pose(5, 5, 0.7),
+            "goal": _ros_pose(155, 155, -2.5),
+            "optimizer": {"seed": 4, **QUICK},
+            "ros": {"frame_id": "odom", "path_resolution": 2.5},
+        }
+    )
+    assert request.start.heading == pytest.approx(0.7, abs=1e-12)
+    prepared = prepare_plan(request)
+    result = plan(prepared.grid, prepared.start, prepared.goal, prepared.settings)
+    body = plan_result_json(result, request)
+    path = body["nav_msgs_path"]
+    assert path["header"]["frame_id"] == "odom" and path["header"]["stamp"] == {
+        "sec": 0,
+        "nanosec": 0,
+    }
+    first, last = path["poses"][0]["pose"], path["poses"][-1]["pose"]
+    sent_start = _ros_pose(5, 5, 0.7)["orientation"]
+    sent_goal = _ros_pose(155, 155, -2.5)["orientation"]
+    for got, sent_q in ((first["orientation"], sent_start), (last["orientation"], sent_goal)):
+        sign = 1.0 if got["w"] * sent_q["w"] >= 0 else -1.0  # q and -q are one rotation
+        for key in "xyzw":
+            assert got[key] == pytest.approx(sign * sent_q[key], abs=1e-9)
+    assert (first["position"]["x"], first["position"]["y"]) == (5.0, 5.0)
+    assert (last["position"]["x"], last["position"]["y"]) == (155.0, 155.0)
+
+
+def test_the_nav_msgs_path_agrees_with_the_path_samples() -> None:
+    request = PlanRequest.model_validate(
+        {
+            "map": {"builtin": "paper_fig3"},
+            "start": {"x": 155, "y": 5, "heading": 1.9, "curvature": 0.01},
+            "goal": {"x": 5, "y": 155, "heading": 3.0},
+            "curve": {"method": "composite"},
+            "optimizer": {"seed": 5, **QUICK},
+        }
+    )
+    prepared = prepare_plan(request)
+    result = plan(prepared.grid, prepared.start, prepared.goal, prepared.settings)
+    body = plan_result_json(result, request)
+    poses = body["nav_msgs_path"]["poses"]
+    assert all(p["header"]["frame_id"] == "map" for p in poses)
+    xy = np.array([[p["pose"]["position"]["x"], p["pose"]["position"]["y"]] for p in poses])
+    yaw = np.array([quaternion_yaw(**p["pose"]["orientation"]) for p in poses])
+    path = body["path"]
+    s, x, y = (np.asarray(path[k]) for k in ("s", "x", "y"))
+    heading = np.unwrap(np.asarray(path["heading"]))
+    spacing = 10.0  # the map's cell size, one pose per cell
+    stations = np.minimum(np.arange(len(poses)) * spacing, s[-1])
+    assert len(poses) == math.ceil(s[-1] / spacing - 1e-6) + 1
+    step = float(np.diff(s).max())
+    bound = (
+        0.5 * float(np.abs(result.curvature).max()) * step**2 + 1e-6
+    )  # chord sag between samples
+    np.testing.assert_allclose(xy[:, 0], np.interp(stations, s, x), atol=bound)
+    np.testing.assert_allclose(xy[:, 1], np.interp(stations, s, y), atol=bound)
+    assert _wrapped(yaw - np.interp(stations, s, heading)).max() < 1e-3
+    chords = np.hypot(*np.diff(xy, axis=0).T)[:-1]  # a chord is shorter than its arc
+    sag = (spacing * float(np.abs(result.curvature).max())) ** 2 / 24
+    assert np.all(chords <= spacing + 1e-9) and np.all(chords >= spacing * (1 - sag) - 1e-9)

@@ -7,12 +7,15 @@ from typing import Any
 from pydantic import BaseModel
 
 from service.convert import benchmark_spec
+from service.jobs import JobManager
 from service.models import BenchmarkJob, BenchmarkRequest, ValidatedBenchmark
 from service.routes.jobs import build_router
 from service.settings import Settings
 
 
-def validate(body: BenchmarkRequest, settings: Settings) -> tuple[dict[str, Any], BaseModel]:
+def validate(
+    body: BenchmarkRequest, settings: Settings, manager: JobManager
+) -> tuple[dict[str, Any], BaseModel]:
     """Normalise a benchmark request; the worker payload and the validate_only answer."""
     arguments = benchmark_spec(body, settings)
     validated = ValidatedBenchmark(

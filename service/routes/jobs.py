@@ -12,7 +12,7 @@ from fastapi.responses import JSONResponse, StreamingResponse
 from pydantic import BaseModel
 
 from service.deps import ManagerDep, SettingsDep, StoreDep, require_api_key, require_json
-from service.jobs import NotAccepting, QueueFull
+from service.jobs import JobManager, NotAccepting, QueueFull
 from service.models import JobList
 from service.problems import PROBLEM_JSON, Problem, ProblemError
 from service.settings import Settings
@@ -21,7 +21,7 @@ from service.store import TERMINAL, IdempotencyConflict, JobRecord
 MAX_WAIT_S = 30.0
 EVENT_POLL_S = 0.2
 
-Validator = Callable[[Any, Settings], tuple[dict[str, Any], BaseModel]]
+Validator = Callable[[Any, Settings, JobManager], tuple[dict[str, Any], BaseModel]]
 
 JobId = Annotated[str, Path(pattern=r"^[0-9a-f]{32}$", description="job id")]
 
@@ -95,7 +95,7 @@ def build_router(
             ),
         ] = None,
     ) -> Response:
-        payload, validated = validate(body, settings)
+        payload, validated = validate(body, settings, manager)
         if validate_only:
             return JSONResponse(validated.model_dump(mode="json"), status_code=200)
         idempotency = None

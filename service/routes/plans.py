@@ -8,13 +8,19 @@ from pydantic import BaseModel
 
 from planner_core.schema import PlanRequest
 from service.convert import validate_plan
+from service.jobs import JobManager
 from service.models import PlanJob, ValidatedPlan
 from service.routes.jobs import build_router
+from service.routes.ros import add_nav_path_route
 from service.settings import Settings
+from service.warm import resolve_warm_start
 
 
-def validate(body: PlanRequest, settings: Settings) -> tuple[dict[str, Any], BaseModel]:
+def validate(
+    body: PlanRequest, settings: Settings, manager: JobManager
+) -> tuple[dict[str, Any], BaseModel]:
     """Check a plan request fully; the worker payload and the validate_only answer."""
+    body = resolve_warm_start(body, manager.store)
     prepared = validate_plan(body, settings)
     plan_settings, grid = prepared.settings, prepared.grid
     request = body.model_dump(mode="json")
@@ -48,3 +54,4 @@ router = build_router(
     validated_model=ValidatedPlan,
     validate=validate,
 )
+add_nav_path_route(router)
