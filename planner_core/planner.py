@@ -30,8 +30,9 @@ Poses (``docs/design.md``, "Poses and replanning"): ``start_heading``, ``start_c
 ``goal_heading`` and ``goal_curvature`` are held by construction by every encoding
 (:mod:`planner_core.ends`); a plan that cannot meet them without a collision is infeasible and
 says where. ``warm_start`` continues a previous curve: its part from the point nearest the
-start to its end, moved to the new start and goal, refined for ``replan_iterations``
-iterations and checked exactly; only when it collides is a fresh plan made.
+start to its end, moved to the new start and goal, checked exactly and kept as it is when
+feasible, else repaired by the swarm for ``replan_iterations`` iterations; only when that
+fails is a fresh plan made.
 :func:`replan` is that call for a previous :class:`PlanResult`. Every result also holds its
 poses every ``path_resolution`` of arc length (the ``nav_msgs/Path`` of ROS clients).
 """
@@ -90,6 +91,7 @@ MAX_OUTPUT_SAMPLES = 100_001
 MIN_TAIL_CELLS = 2.0
 AHEAD_CELLS = 10.0
 REVERSAL_SAMPLES = 1001
+CONTINUATION_STREAM = 2**32 - 1  # a spawn key no attempt's stream has (they count from 0)
 ENDS = ("start", "goal")
 
 
@@ -157,7 +159,8 @@ class PlanSettings:
             the heading); the cubic segments are straight at both ends, so only 0 there.
         warm_start: a previous curve to continue (``replan``): its part from the point
             nearest ``start`` to its end seeds the plan; its method is the plan's.
-        replan_iterations: iterations of the swarm that refines a continued curve.
+        replan_iterations: iterations of the swarm that repairs a continued curve where
+            its remaining part, moved to the new start, collides.
         path_resolution: arc length between the result's poses (None: the map's cell size).
         frame_id: the frame the result's coordinates are in (the ROS output's header).
     """
@@ -611,9 +614,8 @@ def _plan(
     reports: list[AttemptReport] = []
     notes: list[str] = []
     if settings.warm_start is not None:
-        continued = _continue(
-            planning_grid, start_xy, goal_xy, settings, sequence.spawn(1)[0], callback, deadline
-        )
+        child = np.random.SeedSequence(sequence.entropy, spawn_key=(CONTINUATION_STREAM,))
+        continued = _continue(planning_grid, start_xy, goal_xy, settings, child, callback, deadline)
         if continued is None:
             notes.append("the previous curve has no part left after the start: planned afresh")
         else:
@@ -732,9 +734,11 @@ def _continue(
 ) -> tuple[_Outcome, AttemptContext, AttemptReport] | None:
     """Continue ``settings.warm_start`` from ``start`` (``docs/design.md``, "Poses and
     replanning"): its part from the point nearest the start, its ends moved to the new
-    ones, the swarm seeded around it (the first particle exactly at it) and refined for
-    ``replan_iterations``. None when no part of at least ``MIN_TAIL_CELLS`` cells is left,
-    or the part left cannot carry the end conditions (a fresh plan follows)."""
+    ones and held to the end conditions. Kept as it is when the exact check passes (no
+    search: the path does not change where nothing forces it to); otherwise repaired by a
+    swarm seeded around it (the first particle exactly at it) for ``replan_iterations``.
+    None when no part of at least ``MIN_TAIL_CELLS`` cells is left, or the part left cannot
+    carry the end conditions (a fresh plan follows)."""
     assert settings.warm_start is not None
     method = METHODS[settings.warm_start.method]
     previous = method.curve(settings.warm_start)
@@ -751,24 +755,42 @@ def _continue(
         encoding, centre = method.resume(context, tail)
     except EndConditionError:
         return None
-    rng = np.random.default_rng(child)
-    lower, upper = encoding.bounds[:, 0], encoding.bounds[:, 1]
-    spread = np.minimum(0.25 * (upper - lower), grid.cell_size) * settings.grid_noise
-    initial = np.clip(noisy_copies(centre, settings.swarm_size, spread, rng), lower, upper)
+    began = time.perf_counter()
     samples = settings.search_samples or method.search_samples(encoding, context)
-    outcome = _search(
-        encoding,
-        initial,
-        samples,
-        settings,
-        grid,
-        settings.weights.penalty_ratio,
-        settings.replan_iterations,
-        settings.algorithm_for(method),
-        rng,
-        _relay(callback, 1, 1, time.perf_counter()),
-        None if deadline is None else max(deadline - time.perf_counter(), 0.0),
-    )
+    objective = _objective(encoding, samples, settings, grid, settings.weights.penalty_ratio)
+    algorithm = settings.algorithm_for(method)
+    check = _exact_check(grid, encoding, centre, settings)
+    if check.feasible and _forward(encoding, centre) and _within_limit(encoding, centre, settings):
+        value = float(objective(centre[None])[0])
+        kept = OptimizeResult(
+            x=centre,
+            fun=value,
+            history=np.array([value]),
+            nit=0,
+            nfev=1,
+            seed=None,
+            algorithm=algorithm,
+            message="the remaining part is feasible: kept as it is",
+            elapsed_s=time.perf_counter() - began,
+        )
+        outcome = _Outcome(encoding, kept, centre, check, True, False, True)
+    else:
+        rng = np.random.default_rng(child)
+        lower, upper = encoding.bounds[:, 0], encoding.bounds[:, 1]
+        spread = np.minimum(0.25 * (upper - lower), grid.cell_size) * settings.grid_noise
+        initial = np.clip(noisy_copies(centre, settings.swarm_size, spread, rng), lower, upper)
+        outcome = _search(
+            encoding,
+            objective,
+            initial,
+            settings,
+            grid,
+            settings.replan_iterations,
+            algorithm,
+            rng,
+            _relay(callback, 1, 1, time.perf_counter()),
+            None if deadline is None else max(deadline - time.perf_counter(), 0.0),
+        )
     return outcome, context, _report(outcome, settings.weights.penalty_ratio, continued=True)
 
 
@@ -843,13 +865,14 @@ def _attempt(
         initial = method.seeds(
             encoding, context, rng, settings.swarm_size, settings.grid_fraction, settings.grid_noise
         )
+    samples = settings.search_samples or method.search_samples(encoding, context)
+    ratio = settings.weights.penalty_ratio * settings.penalty_growth**attempt
     return _search(
         encoding,
+        _objective(encoding, samples, settings, context.grid, ratio),
         initial,
-        settings.search_samples or method.search_samples(encoding, context),
         settings,
         context.grid,
-        settings.weights.penalty_ratio * settings.penalty_growth**attempt,
         settings.iterations,
         settings.algorithm_for(method),
         rng,
@@ -858,21 +881,11 @@ def _attempt(
     )
 
 
-def _search(
-    encoding: Encoding,
-    initial: FloatArray | None,
-    samples: int,
-    settings: PlanSettings,
-    grid: GridMap,
-    ratio: float,
-    iterations: int,
-    algorithm: str,
-    rng: np.random.Generator,
-    relay: Callable[[IterationInfo], bool | None],
-    remaining: float | None,
-) -> _Outcome:
-    """The swarm's search over ``encoding`` from ``initial``, and the exact verdict; the
-    first initial particle is returned instead when only it is feasible."""
+def _objective(
+    encoding: Encoding, samples: int, settings: PlanSettings, grid: GridMap, ratio: float
+) -> Callable[[FloatArray], FloatArray]:
+    """The search cost of particles of ``encoding`` (with the reversal penalty where end
+    conditions hold it)."""
     cost = PathCost(
         grid,
         encoding.sampled(samples),
@@ -890,6 +903,23 @@ def _search(
             return cost(points)
         return cost(points) + reversal(points)
 
+    return objective
+
+
+def _search(
+    encoding: Encoding,
+    objective: Callable[[FloatArray], FloatArray],
+    initial: FloatArray | None,
+    settings: PlanSettings,
+    grid: GridMap,
+    iterations: int,
+    algorithm: str,
+    rng: np.random.Generator,
+    relay: Callable[[IterationInfo], bool | None],
+    remaining: float | None,
+) -> _Outcome:
+    """The swarm's search over ``encoding`` from ``initial``, and the exact verdict; the
+    first initial particle is returned instead when only it is feasible."""
     result = minimize(
         objective,
         encoding.bounds,

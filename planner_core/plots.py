@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -123,6 +124,119 @@ def plot_curves(cells: Sequence[CellResult], path: str | Path) -> None:
         axis.legend(fontsize=8)
     for axis in list(axes.flat)[len(functions) :]:
         axis.set_visible(False)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+
+
+def _map_image(axis: Any, grid: GridMap) -> None:
+    from matplotlib.colors import ListedColormap
+
+    x0, x1, y0, y1 = grid.extent
+    axis.imshow(
+        grid.blocked.astype(np.uint8),
+        cmap=ListedColormap(["white", "0.15"]),
+        vmin=0,
+        vmax=1,
+        origin="lower",
+        extent=(x0, x1, y0, y1),
+        interpolation="nearest",
+    )
+
+
+def _zoom(axis: Any, points: np.ndarray, grid: GridMap, pad: float) -> None:
+    """Limit the axes to the points' box grown by ``pad`` (within the map), equal aspect."""
+    x0, x1, y0, y1 = grid.extent
+    low, high = points.min(axis=0) - pad, points.max(axis=0) + pad
+    axis.set_xlim(max(x0, low[0]), min(x1, high[0]))
+    axis.set_ylim(max(y0, low[1]), min(y1, high[1]))
+    axis.set_aspect("equal")
+
+
+def plot_poses(
+    grid: GridMap,
+    results: Sequence[PlanResult],
+    labels: Sequence[str],
+    path: str | Path,
+    title: str = "",
+    radius: float = 0.0,
+) -> None:
+    """Paths planned from robot poses: each path, its ``nav_msgs/Path`` poses as arrows, and
+    the start pose; the map inflated by ``radius`` is shaded. Zoomed on the paths."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axis = plt.subplots(figsize=(7.5, 6.2))
+    _map_image(axis, grid)
+    if radius > 0:
+        grown = grid.inflate(radius).blocked & ~grid.blocked
+        x0, x1, y0, y1 = grid.extent
+        shade = np.ma.masked_where(~grown, grown.astype(np.uint8))
+        axis.imshow(
+            shade, cmap="Greys", vmin=0, vmax=4, origin="lower", extent=(x0, x1, y0, y1),
+            interpolation="nearest", alpha=0.6,
+        )  # fmt: skip
+    every = np.concatenate([np.stack([r.x, r.y], axis=-1) for r in results])
+    size = float(np.ptp(every, axis=0).max())
+    for index, (result, label) in enumerate(zip(results, labels, strict=True)):
+        colour = COLOURS[index % len(COLOURS)]
+        verdict = "feasible" if result.feasible else "INFEASIBLE"
+        axis.plot(result.x, result.y, color=colour, lw=2, label=f"{label} ({verdict})")
+        poses = result.poses[:: max(1, len(result.poses) // 25)]
+        arrow = 0.04 * size
+        axis.quiver(
+            poses[:, 0], poses[:, 1], np.cos(poses[:, 2]) * arrow, np.sin(poses[:, 2]) * arrow,
+            color=colour, angles="xy", scale_units="xy", scale=1, width=0.004, alpha=0.8,
+        )  # fmt: skip
+    start = results[0]
+    axis.plot(start.x[0], start.y[0], "ko", ms=7)
+    axis.plot(start.x[-1], start.y[-1], "k*", ms=11)
+    _zoom(axis, every, grid, 0.12 * size)
+    axis.legend(loc="best", fontsize=8)
+    axis.set_title(title or "paths from a robot pose")
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+
+
+def plot_replanning(
+    grid: GridMap,
+    trajectory: np.ndarray,
+    snapshots: Sequence[PlanResult],
+    replan_s: Sequence[float],
+    fresh_s: Sequence[float],
+    path: str | Path,
+) -> None:
+    """A replanning drive: the robot's trajectory over some of the paths it was given (left)
+    and the time of each replan against a fresh plan from the same pose (right)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, (world, times) = plt.subplots(1, 2, figsize=(12, 5.2), width_ratios=[1.1, 1])
+    _map_image(world, grid)
+    colours = plt.get_cmap("viridis")(np.linspace(0.0, 0.9, max(len(snapshots), 1)))
+    for index, (result, colour) in enumerate(zip(snapshots, colours, strict=True)):
+        label = "first plan" if index == 0 else ("replanned paths" if index == 1 else None)
+        world.plot(result.x, result.y, color=colour, lw=1.2, alpha=0.8, label=label)
+    world.plot(trajectory[:, 0], trajectory[:, 1], "k--", lw=1.4, label="robot")
+    world.plot(*trajectory[0], "ko", ms=6)
+    world.plot(*trajectory[-1], "k*", ms=10)
+    every = np.concatenate([trajectory] + [np.stack([r.x, r.y], axis=-1) for r in snapshots])
+    _zoom(world, every, grid, 0.1 * float(np.ptp(every, axis=0).max()))
+    world.legend(loc="best", fontsize=8)
+    world.set_title("a replanning drive (every 25th answer drawn)")
+    steps = np.arange(1, len(replan_s) + 1)
+    times.semilogy(steps, 1e3 * np.asarray(fresh_s), color="tab:blue", lw=1, label="fresh plan")
+    times.semilogy(steps, 1e3 * np.asarray(replan_s), color="tab:red", lw=1, label="replan")
+    times.axhline(50.0, color="0.4", ls=":", lw=1, label="50 ms")
+    times.set_xlabel("replan (one per 0.05 s of travel)")
+    times.set_ylabel("time, ms")
+    times.grid(True, color="0.9", which="both")
+    times.legend(fontsize=8)
     figure.tight_layout()
     figure.savefig(path, dpi=110)
     plt.close(figure)

@@ -113,26 +113,41 @@ def test_the_continuation_starts_from_the_previous_curve_exactly(
 
 
 @pytest.mark.parametrize("method", ["bezier", "composite"])
-def test_replan_from_a_pose_on_the_path_continues_it(paper_map: GridMap, method: str) -> None:
+def test_replan_from_a_pose_on_the_path_keeps_the_path(paper_map: GridMap, method: str) -> None:
     start, goal = CASES["I"]
     settings = PlanSettings(seed=1, method=method, **QUICK)  # type: ignore[arg-type]
     previous = plan(paper_map, start, goal, settings)
-    pose, _ = _pose_on(previous, 40.0)
+    pose, t = _pose_on(previous, 40.0)
     result = replan(paper_map, previous, pose, replace(settings, seed=2))
     assert result.continued and result.feasible and result.status == "succeeded"
     assert result.method == method and result.grid_path == [] and len(result.attempts) == 1
-    assert result.attempts[0].continued and result.attempts[0].iterations == 20
+    assert result.attempts[0].continued and result.attempts[0].iterations == 0  # kept
     assert "continues the previous curve" in result.message
     assert abs(math.remainder(result.heading[0] - pose.heading, math.tau)) < 1e-9  # type: ignore[operator]
     assert result.curvature[0] == pytest.approx(pose.curvature, rel=1e-9, abs=1e-12)
     np.testing.assert_array_equal(result.control_points[-1], goal)
-    # the continued path stays close to where the previous one was going
-    ahead = previous.s >= 40.0
-    old = np.stack([previous.x[ahead], previous.y[ahead]], axis=-1)
-    new = np.stack([result.x, result.y], axis=-1)
-    gaps = np.linalg.norm(new[:, None, :] - old[None, :, :], axis=-1).min(axis=1)
-    assert gaps.max() < paper_map.cell_size
-    again = replan(paper_map, previous, pose, replace(settings, seed=2))
+    before = METHODS[method].curve(previous.curve)
+    after = METHODS[method].curve(result.curve)
+    u = np.linspace(0.0, 1.0, 101)
+    np.testing.assert_allclose(
+        after.evaluate(result.control_points, u, 0),
+        before.evaluate(previous.control_points, t + u * (1 - t), 0),
+        atol=1e-9,
+    )  # the same path from the robot on
+
+
+@pytest.mark.parametrize("method", ["bezier", "composite"])
+def test_a_pose_off_the_path_is_repaired_by_the_swarm(paper_map: GridMap, method: str) -> None:
+    start, goal = CASES["I"]
+    settings = PlanSettings(seed=1, method=method, **QUICK)  # type: ignore[arg-type]
+    previous = plan(paper_map, start, goal, settings)
+    on, _ = _pose_on(previous, 10.0)
+    assert on.heading is not None
+    turned = Pose(on.x, on.y, on.heading + 0.1, on.curvature)  # the robot veered: 0.1 rad
+    result = replan(paper_map, previous, turned, settings)
+    assert result.continued and result.feasible and result.attempts[0].iterations == 20
+    assert abs(math.remainder(result.heading[0] - turned.heading, math.tau)) < 1e-9  # type: ignore[operator]
+    again = replan(paper_map, previous, turned, settings)
     np.testing.assert_array_equal(again.control_points, result.control_points)
 
 
@@ -152,6 +167,9 @@ def test_replan_plans_afresh_where_the_remaining_part_collides(paper_map: GridMa
     assert "remaining part collides: planned afresh" in result.message
     assert result.grid_path and result.feasible
     assert abs(math.remainder(result.heading[0] - pose.heading, math.tau)) < 1e-9  # type: ignore[operator]
+    held = replace(settings, start_heading=pose.heading, start_curvature=pose.curvature)
+    fresh = plan(changed, pose.xy, goal, held)  # the fallback is exactly the fresh plan
+    np.testing.assert_array_equal(result.control_points, fresh.control_points)
 
 
 def test_a_robot_at_the_end_of_the_previous_curve_plans_afresh(paper_map: GridMap) -> None:
