@@ -219,7 +219,9 @@ class EndLayout:
         ``a`` is at least ``floor``; with a ``reference`` polygon that meets the conditions
         (a seed or the previous curve's remainder) ``a`` spans half to twice the reference's
         and ``b`` the reference's plus or minus its point's box; without one ``a`` reaches as
-        far along the heading as the point's box allows and ``b`` as far either way.
+        far along the heading as the point's box allows and so does ``b``. ``b`` is never
+        negative: a third control point behind the second along the heading folds the
+        control polygon back, which makes the curve turn on the spot right after leaving.
         """
         box = np.asarray(point_bounds, dtype=np.float64).reshape(self.count - 2, 2, 2)
         heads, free, tails = self._slices()
@@ -240,10 +242,10 @@ class EndLayout:
                         rows.append((0.5 * along, 2.0 * along))
                         continue
                     if k == 1:
-                        rows.append((along - half, along + half))
+                        rows.append((max(along - half, 0.0), max(along + half, half)))
                         continue
                 reach = float(np.hypot(*(inner[:, 1] - inner[:, 0])))
-                rows.append((floor, max(reach, 2.0 * floor)) if k == 0 else (-reach, reach))
+                rows.append((floor, max(reach, 2.0 * floor)) if k == 0 else (0.0, reach))
             chosen = np.array(rows)
             result[where] = chosen[::-1] if end.name == "goal" else chosen
         return result

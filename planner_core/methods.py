@@ -355,7 +355,7 @@ class CompositeEncoding(CompositeCurve):
         ends: tuple[EndCondition, EndCondition] = FREE_ENDS,
         floor: float = 0.0,
     ) -> None:
-        aimed = _aimed(polygon, ends)
+        aimed = _aimed(polygon, ends, floor)
         knots = clamped_knots(control_parameters(aimed), COMPOSITE_DEGREE)
         super().__init__(
             aimed[0],
@@ -372,15 +372,25 @@ class CompositeEncoding(CompositeCurve):
         self.anchor = anchor
 
 
-def _aimed(polygon: FloatArray, ends: tuple[EndCondition, EndCondition]) -> FloatArray:
-    """The polygon with its first and last legs turned onto the end headings."""
+def _aimed(
+    polygon: FloatArray, ends: tuple[EndCondition, EndCondition], floor: float
+) -> FloatArray:
+    """The polygon with its first and last legs turned onto the end headings.
+
+    A leg keeps its length where the heading agrees with it and shrinks towards ``floor``
+    as the heading turns away (to half at 90 degrees), so a heading against the route gives
+    a seed that turns soon rather than one that runs ahead and folds back.
+    """
     aimed = polygon.copy()
     for condition, end, inner in ((ends[0], 0, 1), (ends[1], -1, -2)):
         if condition.heading is None:
             continue
         sign = 1.0 if end == 0 else -1.0
         direction = sign * np.array([math.cos(condition.heading), math.sin(condition.heading)])
-        aimed[inner] = aimed[end] + np.linalg.norm(aimed[inner] - aimed[end]) * direction
+        leg = aimed[inner] - aimed[end]
+        length = float(np.linalg.norm(leg))
+        agreement = float(leg @ direction) / max(length, 1e-300)
+        aimed[inner] = aimed[end] + max(floor, 0.5 * (1.0 + agreement) * length) * direction
     return aimed
 
 

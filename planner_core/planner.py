@@ -760,7 +760,11 @@ def _continue(
     objective = _objective(encoding, samples, settings, grid, settings.weights.penalty_ratio)
     algorithm = settings.algorithm_for(method)
     check = _exact_check(grid, encoding, centre, settings)
-    if check.feasible and _forward(encoding, centre) and _within_limit(encoding, centre, settings):
+    if (
+        check.feasible
+        and _forward(encoding, centre, grid)
+        and _within_limit(encoding, centre, settings)
+    ):
         value = float(objective(centre[None])[0])
         kept = OptimizeResult(
             x=centre,
@@ -933,11 +937,11 @@ def _search(
         initial_positions=initial,
     )
     positions, check = result.x, _exact_check(grid, encoding, result.x, settings)
-    forward = _forward(encoding, positions)
+    forward = _forward(encoding, positions, grid)
     fallback = False
     if not (check.feasible and forward) and initial is not None:
         seeded = _exact_check(grid, encoding, initial[0], settings)
-        if seeded.feasible and _forward(encoding, initial[0]):
+        if seeded.feasible and _forward(encoding, initial[0], grid):
             positions, check, forward, fallback = initial[0], seeded, True, True
     return _Outcome(
         encoding,
@@ -950,11 +954,13 @@ def _search(
     )
 
 
-def _forward(encoding: Encoding, positions: FloatArray) -> bool:
+def _forward(encoding: Encoding, positions: FloatArray, grid: GridMap) -> bool:
     """No reversal (checked only with end conditions, where the search avoids them)."""
     if not encoding.layout.constrained:
         return True
-    return not _reversals(encoding, encoding.control_points(positions), REVERSAL_SAMPLES)
+    window = OUTPUT_SPACING_CELLS * grid.cell_size
+    points = encoding.control_points(positions)
+    return not _reversals(encoding, points, REVERSAL_SAMPLES, window)
 
 
 class _ReversalPenalty:
@@ -977,16 +983,28 @@ class _ReversalPenalty:
         return np.asarray(np.where(turned, self.weight * length, 0.0))
 
 
-def _reversals(encoding: Encoding, control_points: FloatArray, samples: int) -> list[float]:
-    """Parameters where the curve turns back: its tangents at neighbouring samples (the
-    parameters of ``samples`` profile samples) more than 90 degrees apart."""
+def _reversals(
+    encoding: Encoding, control_points: FloatArray, samples: int, window: float
+) -> list[float]:
+    """Parameters where the curve turns back (:func:`_turns`), from the tangents at the
+    parameters of ``samples`` profile samples."""
     t, _ = encoding.sample_parameters(samples)
-    return _turns(t, encoding.evaluate(control_points, t, 1))
+    tangent = encoding.evaluate(control_points, t, 1)
+    speed = np.hypot(tangent[:, 0], tangent[:, 1])
+    s = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(t))])
+    return _turns(t, s, np.arctan2(tangent[:, 1], tangent[:, 0]), window)
 
 
-def _turns(t: FloatArray, tangent: FloatArray) -> list[float]:
-    turned = np.einsum("ij,ij->i", tangent[:-1], tangent[1:]) < 0
-    return [float(v) for v in 0.5 * (t[:-1] + t[1:])[turned]]
+def _turns(t: FloatArray, s: FloatArray, heading: FloatArray, window: float) -> list[float]:
+    """Where the heading turns by more than 90 degrees within ``window`` of arc length: a
+    cusp (the tangent flips) or a loop of radius below ``2 window / pi``, a turn on the spot
+    at that scale. Measured along the arc length, so a turn inside a slow stretch of the
+    parameter (samples uniform in t bunch up there) is found too; ``t`` of each run's start."""
+    unwrapped = np.unwrap(heading)
+    ahead = np.interp(np.minimum(s + window, s[-1]), s, unwrapped)
+    turned = np.abs(ahead - unwrapped) > 0.5 * math.pi
+    starts = np.flatnonzero(turned & ~np.concatenate([[False], turned[:-1]]))
+    return [float(t[i]) for i in starts]
 
 
 def _exact_check(
@@ -1057,8 +1075,8 @@ def _assemble(
     within = settings.max_curvature is None or max_kappa <= settings.max_curvature
     reversals: list[float] = []
     if encoding.layout.constrained:
-        heading = np.stack([np.cos(profile.heading), np.sin(profile.heading)], axis=-1)
-        reversals = _turns(profile.t, heading)
+        window = OUTPUT_SPACING_CELLS * planning_grid.cell_size
+        reversals = _turns(profile.t, profile.s, profile.heading, window)
     if not check.feasible:
         min_clearance = 0.0
     elif planning_grid is grid:

@@ -249,7 +249,10 @@ class OptimizerOptions(Strict):
     swarm_size: int = Field(50, ge=2, le=10_000)
     iterations: int = Field(100, ge=1, le=1_000_000)
     replan_iterations: int = Field(
-        20, ge=1, le=1_000_000, description="iterations refining a warm_start's remaining part"
+        20,
+        ge=1,
+        le=1_000_000,
+        description="iterations repairing a warm_start's remaining part where it collides",
     )
     seed: int | None = Field(None, ge=0, le=2**63 - 1, description="echoed in the result")
     options: dict[str, Any] = Field(default_factory=dict, description="algorithm options")

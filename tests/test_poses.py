@@ -191,11 +191,22 @@ def test_a_curve_that_turns_back_is_penalised_and_refused() -> None:
     penalty = _ReversalPenalty(curve, 29.0)(np.stack([back, turn]))
     length = np.hypot(*(curve.matrix[256:512] @ back).T) @ curve.weights
     assert penalty[0] == pytest.approx(29.0 * length) and penalty[1] == 0.0
-    cusps = _reversals(encoding, back, 1001)
-    assert len(cusps) == 1 and 0.0 < cusps[0] < 0.5 and not _reversals(encoding, turn, 1001)
+    cusps = _reversals(encoding, back, 1001, 0.5)
+    assert len(cusps) == 1 and 0.0 <= cusps[0] < 0.5 and not _reversals(encoding, turn, 1001, 0.5)
     settings = PlanSettings(start_heading=math.pi)
     reason = _reversal_reason(encoding, cusps, settings)
     assert "turns back on itself" in reason and "the start heading" in reason
+
+
+def test_a_hook_in_a_slow_stretch_is_a_turn_on_the_spot_too() -> None:
+    """Heading east, the curve slows down and turns west a few centimetres on: no two
+    neighbouring samples (uniform in t, bunched up where it is slow) differ by 90 degrees,
+    but along the arc length it turns by more than 90 degrees within the window."""
+    points = np.array([[0.0, 0.0], [0.05, 0.0], [-0.2, -0.02], [-2.0, -0.02], [-2.0, -1.0]])
+    encoding = BezierCurve(points[0], points[-1], 3, np.zeros((6, 2)))
+    tangent = encoding.evaluate(points, np.linspace(0.0, 1.0, 1001), 1)
+    assert not (np.einsum("ij,ij->i", tangent[:-1], tangent[1:]) < 0).any()
+    assert _reversals(encoding, points, 1001, 0.5)
 
 
 def test_poses_every_resolution_of_arc_length_lie_on_the_curve() -> None:
