@@ -160,42 +160,49 @@ def plot_poses(
     path: str | Path,
     title: str = "",
     radius: float = 0.0,
+    zoom: float | None = None,
 ) -> None:
-    """Paths planned from robot poses: each path, its ``nav_msgs/Path`` poses as arrows, and
-    the start pose; the map inflated by ``radius`` is shaded. Zoomed on the paths."""
+    """Paths planned from robot poses (left) and the start in close-up (right, ``zoom`` map
+    units either side; default a tenth of the paths' extent), each path with its
+    ``nav_msgs/Path`` poses as arrows; the map inflated by ``radius`` is shaded."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    figure, axis = plt.subplots(figsize=(7.5, 6.2))
-    _map_image(axis, grid)
-    if radius > 0:
-        grown = grid.inflate(radius).blocked & ~grid.blocked
-        x0, x1, y0, y1 = grid.extent
-        shade = np.ma.masked_where(~grown, grown.astype(np.uint8))
-        axis.imshow(
-            shade, cmap="Greys", vmin=0, vmax=4, origin="lower", extent=(x0, x1, y0, y1),
-            interpolation="nearest", alpha=0.6,
-        )  # fmt: skip
     every = np.concatenate([np.stack([r.x, r.y], axis=-1) for r in results])
     size = float(np.ptp(every, axis=0).max())
-    for index, (result, label) in enumerate(zip(results, labels, strict=True)):
-        colour = COLOURS[index % len(COLOURS)]
-        verdict = "feasible" if result.feasible else "INFEASIBLE"
-        axis.plot(result.x, result.y, color=colour, lw=2, label=f"{label} ({verdict})")
-        poses = result.poses[:: max(1, len(result.poses) // 25)]
-        arrow = 0.04 * size
-        axis.quiver(
-            poses[:, 0], poses[:, 1], np.cos(poses[:, 2]) * arrow, np.sin(poses[:, 2]) * arrow,
-            color=colour, angles="xy", scale_units="xy", scale=1, width=0.004, alpha=0.8,
-        )  # fmt: skip
-    start = results[0]
-    axis.plot(start.x[0], start.y[0], "ko", ms=7)
-    axis.plot(start.x[-1], start.y[-1], "k*", ms=11)
-    _zoom(axis, every, grid, 0.12 * size)
-    axis.legend(loc="best", fontsize=8)
-    axis.set_title(title or "paths from a robot pose")
+    near = zoom if zoom is not None else 0.1 * size
+    figure, (world, close) = plt.subplots(1, 2, figsize=(12, 6.2))
+    start = np.array([results[0].x[0], results[0].y[0]])
+    for axis, arrow, step in ((world, 0.03 * size, 4), (close, 0.12 * near, 1)):
+        _map_image(axis, grid)
+        if radius > 0:
+            grown = grid.inflate(radius).blocked & ~grid.blocked
+            x0, x1, y0, y1 = grid.extent
+            shade = np.ma.masked_where(~grown, grown.astype(np.uint8))
+            axis.imshow(
+                shade, cmap="Greys", vmin=0, vmax=4, origin="lower", extent=(x0, x1, y0, y1),
+                interpolation="nearest", alpha=0.6,
+            )  # fmt: skip
+        for index, (result, label) in enumerate(zip(results, labels, strict=True)):
+            colour = COLOURS[index % len(COLOURS)]
+            verdict = "feasible" if result.feasible else "INFEASIBLE"
+            axis.plot(result.x, result.y, color=colour, lw=2, label=f"{label} ({verdict})")
+            poses = result.poses[::step]
+            axis.quiver(
+                poses[:, 0], poses[:, 1], np.cos(poses[:, 2]) * arrow,
+                np.sin(poses[:, 2]) * arrow, color=colour, angles="xy", scale_units="xy",
+                scale=1, width=0.004, alpha=0.85,
+            )  # fmt: skip
+        axis.plot(*start, "ko", ms=7)
+        axis.plot(results[0].x[-1], results[0].y[-1], "k*", ms=11)
+    _zoom(world, every, grid, 0.08 * size)
+    _zoom(close, np.array([start - near, start + near]), grid, 0.0)
+    world.legend(loc="best", fontsize=8)
+    world.set_title("the paths (every 4th pose drawn)")
+    close.set_title("the start: every nav_msgs/Path pose")
+    figure.suptitle(title or "paths from a robot pose")
     figure.tight_layout()
     figure.savefig(path, dpi=110)
     plt.close(figure)
