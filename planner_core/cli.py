@@ -39,7 +39,14 @@ from planner_core.schema import (
     plan_result_json,
     prepare_plan,
 )
-from planner_core.suite import PAPER_PROTOCOL, QUICK_PRESET, CellResult, run_cell, suite_cells
+from planner_core.suite import (
+    PAPER_PROTOCOL,
+    QUICK_PRESET,
+    CellResult,
+    longest_first,
+    run_cell,
+    suite_cells,
+)
 
 PRESETS = {"paper": PAPER_PROTOCOL, "quick": QUICK_PRESET}
 FEASIBLE, INFEASIBLE, BAD_INPUT = 0, 1, 2
@@ -177,7 +184,12 @@ class Planned:
 
 def _label(result: PlannedPath) -> str:
     points = len(result.control_points)
-    size = f"{points} control points" if result.segments is None else f"{points - 2} way points"
+    if result.method == "cubic_segments":
+        size = f"{points - 2} way points"
+    elif result.segments is not None:
+        size = f"{points} control points, {len(result.segments)} pieces"
+    else:
+        size = f"{points} control points"
     return f"{result.method} + {result.algorithm} ({size})"
 
 
@@ -338,7 +350,7 @@ def bench(args: argparse.Namespace) -> int:
 
     show()
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-        futures = {pool.submit(run_cell, spec): spec for spec in specs}
+        futures = {pool.submit(run_cell, spec): spec for spec in longest_first(specs)}
         for future in as_completed(futures):
             spec = futures[future]
             results.append(future.result())

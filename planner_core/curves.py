@@ -196,6 +196,19 @@ class Encoding:
         control points that miss the end conditions are projected onto them)."""
         return self.layout.positions(control_points)
 
+    def project(self, control_points: ArrayLike) -> FloatArray:
+        """The particle of control points moved freely (a polish): :meth:`positions` with the
+        end conditions' scalars kept in their bounds, so a point moved behind its end along
+        the heading cannot turn the heading round (``a > 0``)."""
+        particle = self.layout.positions(control_points)
+        if not self.layout.constrained:
+            return particle
+        rows = self.layout.scalar_rows
+        particle[..., rows] = np.clip(
+            particle[..., rows], self.bounds[rows, 0], self.bounds[rows, 1]
+        )
+        return particle
+
     def basis(self, t: ArrayLike, order: int) -> FloatArray:
         """``(len(t), K)``: ``basis(t, k) @ Q`` is ``d^k P / dt^k`` at ``t``."""
         raise NotImplementedError

@@ -156,6 +156,12 @@ class EndLayout:
     def constrained(self) -> bool:
         return self.start_end is not None or self.goal_end is not None
 
+    @property
+    def scalar_rows(self) -> NDArray[np.int64]:
+        """The particle's rows that hold the ends' scalars (``a`` and ``b``)."""
+        heads, _, tails = self._slices()
+        return np.r_[np.arange(heads.start, heads.stop), np.arange(tails.start, tails.stop)]
+
     def _slices(self) -> tuple[slice, slice, slice]:
         first = self.fixed_start
         free = slice(first, first + 2 * self.free_points)

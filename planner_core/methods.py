@@ -26,6 +26,7 @@ replanning").
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -71,6 +72,7 @@ BOX_CELLS = 4.0
 COMPOSITE_SAMPLES_CAP = 2048
 SAMPLE_SPACING_CELLS = 2.5
 FLOOR_CELLS = 0.25
+POLISH_ROUNDS = 3
 
 
 @dataclass
@@ -137,6 +139,10 @@ class CurveMethod(Protocol):
     ) -> FloatArray | None: ...
 
     def search_samples(self, encoding: Encoding, context: AttemptContext) -> int: ...
+
+    def polish(
+        self, encoding: Encoding, positions: FloatArray, cost: Callable[[FloatArray], FloatArray]
+    ) -> FloatArray: ...
 
     def curve(self, curve: Curve) -> Encoding:
         """The encoding of a curve of this method given as data (to evaluate it)."""
@@ -214,6 +220,12 @@ class _WayPointMethod:
     """Shared seeding of the two methods whose particles are free points in the map."""
 
     default_algorithm = "improved_pso"
+
+    def polish(
+        self, encoding: Encoding, positions: FloatArray, cost: Callable[[FloatArray], FloatArray]
+    ) -> FloatArray:
+        """Nothing to polish: the swarm's best is the attempt's curve."""
+        return positions
 
     def _inner_guess(self, encoding: Encoding, target: FloatArray, t: FloatArray) -> FloatArray:
         raise NotImplementedError
@@ -434,6 +446,51 @@ class CompositeMethod:
         spread = 0.25 * (encoding.bounds[:, 1] - encoding.bounds[:, 0]) * grid_noise
         particles = noisy_copies(centre, count, spread, rng)
         return np.clip(particles, encoding.bounds[:, 0], encoding.bounds[:, 1])
+
+    def polish(
+        self, encoding: Encoding, positions: FloatArray, cost: Callable[[FloatArray], FloatArray]
+    ) -> FloatArray:
+        """Take out the wiggles the swarm left where they cost it nothing.
+
+        Eq. 10 counts only the largest curvature and curvature derivative, so the swarm's best
+        may carry wiggles elsewhere (on straight legs, between corners) that do not raise J.
+        Each inner point is tried at its seed position and at the mean of its neighbours, all
+        in one batched cost call; the moves that do not raise J are made together, first at
+        the even points and then at the odd ones (neighbours interact), a batch kept only if
+        the whole batch does not raise J.
+        """
+        assert isinstance(encoding, CompositeEncoding)
+        seed = encoding.polygon[1:-1]
+        current = positions.copy()
+        count = len(seed)
+        index = np.arange(count)
+        for _ in range(POLISH_ROUNDS):
+            # Moves are made on the control points; ``project`` takes them back onto the
+            # end conditions (a point they fix stays on its heading line, ahead of its end).
+            base = float(cost(current[None])[0])
+            full = encoding.control_points(current)
+            points = full[1:-1]
+            options = np.stack([seed, 0.5 * (full[:-2] + full[2:])])  # seed, neighbours' mean
+            trials = np.repeat(full[None, None], 2, axis=0).repeat(count, axis=1)
+            trials[:, index, index + 1] = options
+            scores = cost(encoding.project(trials).reshape(2 * count, -1)).reshape(2, count)
+            choice = np.argmin(scores, axis=0)
+            gain = scores[choice, index] <= base
+            target = options[choice, index]
+            gain &= np.any(points != target, axis=1)
+            if not gain.any():
+                break
+            for parity in (0, 1):
+                chosen = gain & (index % 2 == parity)
+                if not chosen.any():
+                    continue
+                candidate = full.copy()
+                candidate[1:-1][chosen] = target[chosen]
+                score = float(cost(encoding.project(candidate)[None])[0])
+                if score <= base:
+                    full, points, base = candidate, candidate[1:-1], score
+            current = encoding.project(full)
+        return current
 
     def search_samples(self, encoding: Encoding, context: AttemptContext) -> int:
         """About one sample per ``SAMPLE_SPACING_CELLS`` of the route (of the tail for a

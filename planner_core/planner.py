@@ -528,20 +528,31 @@ def _method_plan(settings: PlanSettings, found: Route) -> list[tuple[CurveMethod
 
 @dataclass
 class _Outcome:
-    """One attempt's result, kept while the attempts go on."""
+    """One attempt's result, kept while the attempts go on: the curve it returns and its
+    verdict, and the verdict of the optimised curve (another when that one collided)."""
 
     encoding: Encoding
     result: OptimizeResult
     positions: FloatArray
     check: CurveCheck
+    searched_positions: FloatArray
+    searched: CurveCheck
     within: bool
-    fallback: bool
     forward: bool = True
 
     @property
-    def acceptable(self) -> bool:
-        """Collision-free, within the curvature limit, and without reversals."""
-        return self.check.feasible and self.within and self.forward
+    def fallback(self) -> bool:
+        """True when the optimised curve collided and the seeded one is kept instead."""
+        return self.check is not self.searched
+
+    @property
+    def rank(self) -> int:
+        """0 an optimised curve that is feasible, keeps the curvature limit and does not turn
+        back; 1 a seeded one (attempts go on, and it is kept in case none does better); 2
+        anything else."""
+        if not (self.check.feasible and self.within and self.forward):
+            return 2
+        return 1 if self.fallback else 0
 
 
 def plan(
@@ -622,7 +633,7 @@ def _plan(
             outcome, context, report = continued
             reports.append(report)
             status = outcome.result.status
-            if status != "succeeded" or outcome.acceptable:
+            if status != "succeeded" or outcome.rank < 2:
                 stop = None if status == "succeeded" else status
                 return _assemble(
                     grid, planning_grid, outcome, settings, context, reports, seed, started, stop
@@ -659,14 +670,14 @@ def _plan(
             reports.append(
                 _report(outcome, settings.weights.penalty_ratio * settings.penalty_growth**attempt)
             )
-            rank = (0 if outcome.acceptable else 1, float(result.fun))
+            rank = (outcome.rank, float(result.fun))
             if best is None or rank < best[0]:
                 best = (rank, outcome)
-            previous = Attempt(outcome.encoding, outcome.positions, outcome.check)
+            previous = Attempt(outcome.encoding, outcome.searched_positions, outcome.searched)
             if result.status != "succeeded":
                 stop_reason = result.status  # type: ignore[assignment]
                 break
-            if outcome.acceptable:
+            if outcome.rank == 0:
                 break
             if deadline is not None and time.perf_counter() >= deadline:
                 stop_reason = "time_budget_exhausted"
@@ -715,7 +726,7 @@ def _report(outcome: _Outcome, penalty_ratio: float, continued: bool = False) ->
         len(outcome.encoding.breaks) - 1,
         penalty_ratio,
         float(result.fun),
-        outcome.check.feasible,
+        outcome.searched.feasible,
         result.nit,
         result.status,
         result.elapsed_s,
@@ -777,7 +788,7 @@ def _continue(
             message="the remaining part is feasible: kept as it is",
             elapsed_s=time.perf_counter() - began,
         )
-        outcome = _Outcome(encoding, kept, centre, check, True, False, True)
+        outcome = _Outcome(encoding, kept, centre, check, centre, check, True)
     else:
         rng = np.random.default_rng(child)
         lower, upper = encoding.bounds[:, 0], encoding.bounds[:, 1]
@@ -882,6 +893,7 @@ def _attempt(
         rng,
         relay,
         remaining,
+        method.polish,
     )
 
 
@@ -910,6 +922,9 @@ def _objective(
     return objective
 
 
+Polish = Callable[[Encoding, FloatArray, Callable[[FloatArray], FloatArray]], FloatArray]
+
+
 def _search(
     encoding: Encoding,
     objective: Callable[[FloatArray], FloatArray],
@@ -921,9 +936,12 @@ def _search(
     rng: np.random.Generator,
     relay: Callable[[IterationInfo], bool | None],
     remaining: float | None,
+    polish: Polish | None = None,
 ) -> _Outcome:
-    """The swarm's search over ``encoding`` from ``initial``, and the exact verdict; the
-    first initial particle is returned instead when only it is feasible."""
+    """The swarm's search over ``encoding`` from ``initial``, the method's polish of its
+    best, and the exact verdict; the unpolished best replaces a polished one that collides
+    or turns back, and the first initial particle is returned instead when only it is
+    feasible (and does not turn back)."""
     result = minimize(
         objective,
         encoding.bounds,
@@ -936,20 +954,25 @@ def _search(
         time_budget_s=remaining,
         initial_positions=initial,
     )
-    positions, check = result.x, _exact_check(grid, encoding, result.x, settings)
+    polished = result.x if polish is None else polish(encoding, result.x, objective)
+    searched = _exact_check(grid, encoding, polished, settings)
+    if not (searched.feasible and _forward(encoding, polished, grid)) and polished is not result.x:
+        polished = result.x
+        searched = _exact_check(grid, encoding, polished, settings)
+    positions, check = polished, searched
     forward = _forward(encoding, positions, grid)
-    fallback = False
-    if not (check.feasible and forward) and initial is not None:
+    if not (searched.feasible and forward) and initial is not None:
         seeded = _exact_check(grid, encoding, initial[0], settings)
         if seeded.feasible and _forward(encoding, initial[0], grid):
-            positions, check, forward, fallback = initial[0], seeded, True, True
+            positions, check, forward = initial[0], seeded, True
     return _Outcome(
         encoding,
         result,
         positions,
         check,
+        polished,
+        searched,
         _within_limit(encoding, positions, settings),
-        fallback,
         forward,
     )
 

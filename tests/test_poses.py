@@ -137,6 +137,42 @@ def test_the_path_leaves_and_arrives_along_the_requested_headings(
     assert _wrapped(result.poses[0, 2] - 0.4) < 1e-9 and _wrapped(result.poses[-1, 2] - 1.3) < 1e-9
 
 
+@pytest.mark.parametrize("method", ["bezier", "composite", "cubic_segments", "auto"])
+def test_headings_against_the_route_are_held_never_turned_round(
+    paper_map: GridMap, method: str
+) -> None:
+    """Facing away from the goal at both ends (the goal heading points off the map): whatever
+    the verdict, the path leaves and arrives along the headings asked for, and says why when
+    it is infeasible."""
+    start, goal = CASES["I"]
+    settings = PlanSettings(
+        seed=2,
+        method=method,
+        start_heading=-2.4,
+        goal_heading=-2.4,
+        **QUICK,  # type: ignore[arg-type]
+    )
+    result = plan(paper_map, start, goal, settings)
+    assert _wrapped(result.heading[0] + 2.4) < 1e-9 and _wrapped(result.heading[-1] + 2.4) < 1e-9
+    assert _wrapped(result.poses[-1, 2] + 2.4) < 1e-9
+    if result.status == "infeasible":
+        assert "heading -2.4 rad" in result.message
+
+
+def test_a_moved_control_point_is_projected_ahead_of_its_end() -> None:
+    encoding = _encodings(ENDS)[0]
+    points = encoding.control_points(encoding.bounds.mean(axis=1))
+    behind = points.copy()
+    behind[1] = points[0] - (points[1] - points[0])  # the second point moved behind the start
+    behind[-2] = points[-1] - (points[-2] - points[-1])
+    particle = encoding.project(behind)
+    assert np.all(particle >= encoding.bounds[:, 0]) and np.all(particle <= encoding.bounds[:, 1])
+    first = encoding.evaluate(encoding.control_points(particle), [0.0, 1.0], 1)
+    heading = np.arctan2(first[:, 1], first[:, 0])
+    assert _wrapped(heading - [ENDS[0].heading, ENDS[1].heading]).max() < 1e-9
+    assert encoding.positions(behind)[0] < 0  # the bare projection would turn it round
+
+
 @pytest.mark.parametrize("method", ["bezier", "composite"])
 def test_a_requested_start_curvature_is_met(paper_map: GridMap, method: str) -> None:
     start, goal = CASES["II"]
@@ -250,7 +286,7 @@ def test_a_ros_pose_in_gives_its_quaternion_back_in_the_nav_msgs_path() -> None:
         {
             "map": {"builtin": "paper_fig3"},
             "start": _ros_pose(5, 5, 0.7),
-            "goal": _ros_pose(155, 155, -2.5),
+            "goal": _ros_pose(155, 155, 0.9),
             "optimizer": {"seed": 4, **QUICK},
             "ros": {"frame_id": "odom", "path_resolution": 2.5},
         }
@@ -258,6 +294,7 @@ def test_a_ros_pose_in_gives_its_quaternion_back_in_the_nav_msgs_path() -> None:
     assert request.start.heading == pytest.approx(0.7, abs=1e-12)
     prepared = prepare_plan(request)
     result = plan(prepared.grid, prepared.start, prepared.goal, prepared.settings)
+    assert result.feasible
     body = plan_result_json(result, request)
     path = body["nav_msgs_path"]
     assert path["header"]["frame_id"] == "odom" and path["header"]["stamp"] == {
@@ -266,7 +303,7 @@ def test_a_ros_pose_in_gives_its_quaternion_back_in_the_nav_msgs_path() -> None:
     }
     first, last = path["poses"][0]["pose"], path["poses"][-1]["pose"]
     sent_start = _ros_pose(5, 5, 0.7)["orientation"]
-    sent_goal = _ros_pose(155, 155, -2.5)["orientation"]
+    sent_goal = _ros_pose(155, 155, 0.9)["orientation"]
     for got, sent_q in ((first["orientation"], sent_start), (last["orientation"], sent_goal)):
         sign = 1.0 if got["w"] * sent_q["w"] >= 0 else -1.0  # q and -q are one rotation
         for key in "xyzw":
