@@ -34,7 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planner_core.bezier import bernstein, evaluate
-from planner_core.bspline import clamped_knots, control_parameters
+from planner_core.bspline import basis_matrix, clamped_knots, control_parameters
 from planner_core.curves import (
     COMPOSITE_DEGREE,
     FREE_ENDS,
@@ -72,6 +72,9 @@ BOX_CELLS = 4.0
 COMPOSITE_SAMPLES_CAP = 2048
 SAMPLE_SPACING_CELLS = 2.5
 FLOOR_CELLS = 0.25
+BLEND_CELLS = 10.0
+MERGE_RATIO = 0.1
+FIT_SAMPLES = 16
 POLISH_ROUNDS = 3
 
 
@@ -512,6 +515,8 @@ class CompositeMethod:
         """The tail is a clamped quintic spline on its own knots: its ends moved to the new
         ones, every inner point in a box of its clearance (as a fresh seed's)."""
         points = _moved(tail.points, context)
+        knots = np.asarray(tail.knots)
+        points, knots = _without_short_first_span(points, knots)
         size = context.grid.cell_size
         room = point_clearances(context.grid, points[1:-1])
         half_box = np.repeat(np.clip(room, size, BOX_CELLS * size), 2)
@@ -521,12 +526,48 @@ class CompositeMethod:
             context.goal,
             len(points) - 2,
             np.stack([centre - half_box, centre + half_box], axis=1),
-            np.asarray(tail.knots),
+            knots,
             context.ends,
             floor=context.floor,
             reference=points,
         )
         return encoding, encoding.positions(points)
+
+
+def _without_short_first_span(
+    points: FloatArray, knots: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """A spline whose first knot span is shorter than ``MERGE_RATIO`` of the next, refitted
+    without the knot between them (the ``p - 1`` control points the removal changes, by
+    least squares at ``FIT_SAMPLES`` parameters each; the others kept).
+
+    A continuation's first span shrinks to nothing as the robot nears the next knot; the
+    end conditions pin the curvature at ``t = 0``, and inside a sliver of a span the curve
+    would leave that curvature almost at once, a jump in all but name. The refit moves the
+    path by a small fraction of the merged span (``docs/design.md``, "Poses and
+    replanning").
+    """
+    p = COMPOSITE_DEGREE
+    inner = knots[p + 1 : -(p + 1)]
+    if inner.size == 0:
+        return points, knots
+    spans = np.diff(np.concatenate([[0.0], inner, [1.0]]))
+    if spans[0] >= MERGE_RATIO * spans[1]:
+        return points, knots
+    merged = np.concatenate([knots[: p + 1], inner[1:], knots[-(p + 1) :]])
+    # Removing the first inner knot replaces control points 1..p by p - 1 new ones; the
+    # others keep their places (Tiller's knot removal), so only those are fitted, on the
+    # stretch where their basis functions live.
+    kept = np.vstack([points[:1], np.zeros((p - 1, 2)), points[p + 1 :]])
+    t = np.linspace(0.0, float(merged[2 * p]), FIT_SAMPLES * p)
+    target = basis_matrix(knots, p, t) @ points
+    basis = basis_matrix(merged, p, t)
+    free = np.arange(1, p)
+    fixed = np.setdiff1d(np.arange(len(kept)), free)
+    rhs = target - basis[:, fixed] @ kept[fixed]
+    inside, *_ = np.linalg.lstsq(basis[:, free], rhs, rcond=None)
+    kept[free] = inside
+    return kept, merged
 
 
 def _no_bounds(points: FloatArray) -> FloatArray:
@@ -535,8 +576,23 @@ def _no_bounds(points: FloatArray) -> FloatArray:
 
 
 def _moved(points: FloatArray, context: AttemptContext) -> FloatArray:
-    """A curve's control points with its first and last moved to the plan's start and goal."""
+    """A curve's control points with its ends moved to the plan's start and goal.
+
+    Each end's offset is spread over the control points within ``BLEND_CELLS`` cells of it
+    along the control polygon, with a raised-cosine falloff, so a robot a little off its
+    path gets a gentle correction instead of a bend inside the first, possibly very short,
+    knot span; with the robot on the path the offset, and the change, is nothing.
+    """
     moved = np.array(points, dtype=np.float64)
+    legs = np.linalg.norm(np.diff(moved, axis=0), axis=1)
+    along = np.concatenate([[0.0], np.cumsum(legs)])
+    reach = min(BLEND_CELLS * context.grid.cell_size, 0.5 * float(along[-1]))
+    for offset, distance in (
+        (context.start - moved[0], along),
+        (context.goal - moved[-1], along[-1] - along),
+    ):
+        weight = 0.5 * (1.0 + np.cos(np.pi * np.minimum(distance / max(reach, 1e-300), 1.0)))
+        moved += weight[:, None] * offset
     moved[0], moved[-1] = context.start, context.goal
     return moved
 

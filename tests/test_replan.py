@@ -195,3 +195,43 @@ def test_a_bad_warm_start_names_the_field(paper_map: GridMap, curve: Curve, text
     with pytest.raises(PlanningError, match=text) as error:
         plan(paper_map, (5, 5), (155, 155), PlanSettings(seed=1, warm_start=curve))
     assert error.value.field == "warm_start"
+
+
+def _curvature_mismatch(result: PlanResult) -> float:
+    """check_path.py's continuity measure: curvature steps against the integral of d k/ds."""
+    steps = np.diff(result.curvature)
+    integral = 0.5 * (result.curvature_derivative_ds[1:] + result.curvature_derivative_ds[:-1])
+    return float(np.abs(steps - integral * np.diff(result.s)).max())
+
+
+def test_a_robot_off_its_path_just_before_a_knot_gets_a_smooth_correction(
+    paper_map: GridMap,
+) -> None:
+    """Just before a knot the remaining first span is a sliver; the robot 0.3 units off its
+    path and turned by 0.02 rad: the correction is spread over ten cells and the sliver is
+    merged into the next span, so the curvature leaves the robot's own without a jump."""
+    start, goal = CASES["I"]
+    settings = PlanSettings(seed=1, method="composite", **QUICK)
+    previous = plan(paper_map, start, goal, settings)
+    assert previous.knots is not None
+    knot = float(previous.knots[7])
+    t = knot - 1e-4 * (knot - float(previous.knots[6]))
+    s = float(np.interp(t, previous.t, previous.s))
+    on, _ = _pose_on(previous, s)
+    assert on.heading is not None
+    normal = np.array([-math.sin(on.heading), math.cos(on.heading)])
+    x, y = np.array(on.xy) + 0.3 * normal
+    off = Pose(float(x), float(y), on.heading + 0.02, on.curvature)
+    result = replan(paper_map, previous, off, settings)
+    assert result.continued and result.feasible and result.knots is not None
+    spans = np.diff(np.unique(result.knots))
+    assert spans[0] >= 0.1 * spans[1]  # no sliver left at the start
+    assert result.curvature[0] == pytest.approx(on.curvature, rel=1e-9, abs=1e-12)
+    assert _curvature_mismatch(result) <= 0.02 * np.abs(result.curvature).max()
+    reach = min(10 * paper_map.cell_size, 0.5 * (previous.s[-1] - s))  # at most
+    ahead = previous.s >= s + reach + 1.0
+    assert ahead.sum() > 100
+    far = np.stack([previous.x[ahead], previous.y[ahead]], axis=-1)
+    new = np.stack([result.x, result.y], axis=-1)
+    gaps = np.linalg.norm(far[:, None, :] - new[None, :, :], axis=-1).min(axis=1)
+    assert gaps.max() < 0.5 * 0.3  # beyond the blend it moved by less than half the offset
