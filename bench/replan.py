@@ -303,8 +303,19 @@ def main() -> None:
         from planner_core.plots import plot_replanning
 
         grid, run = first_run
+        title = (
+            f"{run.name}: {args.speed} m/s, a replan every {args.period} s, tracking error "
+            f"{100 * args.noise:g} cm / {args.heading_noise:g} rad"
+        )
         plot_replanning(
-            grid, np.array(run.trajectory), run.snapshots, run.replan_s, run.fresh_s, args.plot
+            grid,
+            np.array(run.trajectory),
+            run.snapshots,
+            run.replan_s,
+            run.fresh_s,
+            args.plot,
+            title,
+            args.radius,
         )
         print(f"plot: {args.plot}")
 

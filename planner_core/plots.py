@@ -230,27 +230,38 @@ def plot_replanning(
     replan_s: Sequence[float],
     fresh_s: Sequence[float],
     path: str | Path,
+    title: str = "",
+    radius: float = 0.0,
 ) -> None:
-    """A replanning drive: the robot's trajectory over some of the paths it was given (left)
-    and the time of each replan against a fresh plan from the same pose (right)."""
+    """A replanning drive: the robot's trajectory over some of the paths it was given (left;
+    the map inflated by ``radius`` shaded) and the time of each replan against a fresh plan
+    from the same pose (right)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    figure, (world, times) = plt.subplots(1, 2, figsize=(12, 5.2), width_ratios=[1.1, 1])
+    figure, (world, times) = plt.subplots(1, 2, figsize=(12, 5.4), width_ratios=[1, 1.2])
     _map_image(world, grid)
+    if radius > 0:
+        grown = grid.inflate(radius).blocked & ~grid.blocked
+        x0, x1, y0, y1 = grid.extent
+        shade = np.ma.masked_where(~grown, grown.astype(np.uint8))
+        world.imshow(
+            shade, cmap="Greys", vmin=0, vmax=4, origin="lower", extent=(x0, x1, y0, y1),
+            interpolation="nearest", alpha=0.6,
+        )  # fmt: skip
     colours = plt.get_cmap("viridis")(np.linspace(0.0, 0.9, max(len(snapshots), 1)))
     for index, (result, colour) in enumerate(zip(snapshots, colours, strict=True)):
-        label = "first plan" if index == 0 else ("replanned paths" if index == 1 else None)
-        world.plot(result.x, result.y, color=colour, lw=1.2, alpha=0.8, label=label)
-    world.plot(trajectory[:, 0], trajectory[:, 1], "k--", lw=1.4, label="robot")
+        label = "first plan" if index == 0 else ("later answers" if index == 1 else None)
+        world.plot(result.x, result.y, color=colour, lw=1.2, alpha=0.9, label=label)
+    world.plot(trajectory[:, 0], trajectory[:, 1], "k-", lw=0.8, label="robot")
     world.plot(*trajectory[0], "ko", ms=6)
-    world.plot(*trajectory[-1], "k*", ms=10)
+    world.plot(snapshots[0].x[-1], snapshots[0].y[-1], "k*", ms=10)
     every = np.concatenate([trajectory] + [np.stack([r.x, r.y], axis=-1) for r in snapshots])
     _zoom(world, every, grid, 0.1 * float(np.ptp(every, axis=0).max()))
-    world.legend(loc="best", fontsize=8)
-    world.set_title("a replanning drive (every 25th answer drawn)")
+    world.legend(loc="lower right", fontsize=8)
+    world.set_title("the drive (every 25th answer drawn)")
     steps = np.arange(1, len(replan_s) + 1)
     times.semilogy(steps, 1e3 * np.asarray(fresh_s), color="tab:blue", lw=1, label="fresh plan")
     times.semilogy(steps, 1e3 * np.asarray(replan_s), color="tab:red", lw=1, label="replan")
@@ -258,7 +269,9 @@ def plot_replanning(
     times.set_xlabel("replan (one per 0.05 s of travel)")
     times.set_ylabel("time, ms")
     times.grid(True, color="0.9", which="both")
-    times.legend(fontsize=8)
+    times.legend(fontsize=8, loc="center right")
+    times.set_title("time of each answer from the same pose")
+    figure.suptitle(title or "a replanning drive")
     figure.tight_layout()
     figure.savefig(path, dpi=110)
     plt.close(figure)
