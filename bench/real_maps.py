@@ -46,7 +46,7 @@ from scipy import ndimage
 from planner_core.grid_map import GridMap
 from planner_core.grid_search import grid_path
 from planner_core.planner import PlanSettings, plan
-from planner_core.schema import PlanRequest, plan_result_json
+from planner_core.schema import plan_result_json
 
 SHARED = Path(__file__).resolve().parents[2] / "shared"
 REAL_MAPS = ("tb3_sandbox", "100by100_10", "100by100_15")
@@ -208,17 +208,10 @@ def main() -> None:
                 started, cpu = time.perf_counter(), time.process_time()
                 result = plan(grid, pair.start, pair.goal, settings)
                 elapsed, cpu = time.perf_counter() - started, time.process_time() - cpu
-                request = PlanRequest.model_validate(
-                    {
-                        "map": {"builtin": "paper_fig3"},
-                        "start": {"x": pair.start[0], "y": pair.start[1]},
-                        "goal": {"x": pair.goal[0], "y": pair.goal[1]},
-                    }
-                )
                 path = (
                     folder / f"{set_name.replace(' ', '_').replace('/', '_')}-{method}-{index}.json"
                 )
-                path.write_text(json.dumps(plan_result_json(result, request.kinematics)))
+                path.write_text(json.dumps(plan_result_json(result)))
                 kappa_jump = result.joint_curvature_jumps
                 dkappa_jump = result.joint_curvature_derivative_jumps
                 row = {
