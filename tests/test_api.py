@@ -322,6 +322,11 @@ def test_every_route_answers_its_response_model(client: TestClient) -> None:
         ("POST", "/v1/plans", plan),
         ("POST", "/v1/plans", client.post("/v1/plans?validate_only=true", json=CASE_I)),
         ("GET", "/v1/plans/{job_id}", client.get(plan.headers["location"])),
+        (
+            "GET",
+            "/v1/plans/{job_id}/nav_msgs_path",
+            client.get(plan.headers["location"] + "/nav_msgs_path"),
+        ),
         ("GET", "/v1/plans", client.get("/v1/plans")),
         (
             "DELETE",
