@@ -41,7 +41,7 @@ def rosenbrock(x: FloatArray) -> FloatArray:
 def penalized_1(x: FloatArray) -> FloatArray:
     """Eq. 22, Penalized I, with ``y_i = 1 + (x_i + 1) / 4`` and the boundary penalty ``u``.
 
-    ``u(x) = 100 (|x| - 10)^4`` outside ``[-10, 10]`` (the spec's table; written with two
+    ``u(x) = 100 (|x| - 10)^4`` outside ``[-10, 10]`` (``docs/design.md``; written with two
     squarings, which is about 100 times cheaper than a fourth power in numpy). When every
     ``|x_i| <= 10`` the penalty sum is exactly 0.0 and adding it changes nothing (the body is
     never -0.0), so it is skipped. Temporaries are reused in place, in the same operation order.

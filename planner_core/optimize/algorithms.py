@@ -1,4 +1,4 @@
-"""The six velocity rules and their registry (``shared/spec/pso-variants.md`` sections 1-2).
+"""The six velocity rules and their registry (``docs/design.md``, "The optimisers").
 
 Each algorithm is a small object that only computes the new velocity (and keeps what little
 state it needs, such as the fractional velocity history); the loop in
@@ -54,7 +54,7 @@ def fractional_coefficients(alpha: FloatArray, form: str = "exact") -> FloatArra
 
     ``"exact"`` is the truncated Grunwald-Letnikov form printed in Eq. 13:
     ``a, a(1-a)/2, a(1-a)(2-a)/6, a(1-a)(2-a)(3-a)/24``. ``"shifted"`` is the form of the
-    Pires/Couceiro FODPSO code (spec Q2): ``a, a/2, a(1-a)/6, a(1-a)(2-a)/24``.
+    Pires/Couceiro FODPSO code (``docs/design.md``): ``a, a/2, a(1-a)/6, a(1-a)(2-a)/24``.
     """
     a = np.asarray(alpha, dtype=np.float64)
     if form == "exact":
@@ -295,7 +295,7 @@ def _delayed_iteration(k: int, uniform: FloatArray) -> NDArray[np.int64]:
 
 
 class SwitchingDelayedPSO(_Delayed):
-    """SDPSO, the spec's section 2.4 reconstruction (labelled "reconstructed" in outputs).
+    """SDPSO, reconstructed (``docs/design.md``; labelled "reconstructed" in outputs).
 
     ``w = 1 / (1 + 1.5 exp(-2.6 E_f))``; the state (E_f by quarters) selects ``c1, c2`` from
     ``state_coefficients`` and whether pbest and/or gbest are replaced by delayed copies:
@@ -330,7 +330,7 @@ class SwitchingDelayedPSO(_Delayed):
 
 
 class MultimodalDelayedPSO(_Delayed):
-    """MDPSO (Song, Wang & Zou 2017), spec section 2.5.
+    """MDPSO (Song, Wang & Zou 2017), as in ``docs/design.md``.
 
     ``v = w v + c1 r1 (p_i - x) + c2 r2 (p_g - x) + m_i c3 r3 (p_i(k-tau_i) - x)
     + m_g c4 r4 (p_g(k-tau_g) - x)`` with linear ``w``, TVAC ``c1, c2``, ``c3 = c1``,
@@ -421,14 +421,14 @@ ALGORITHMS: dict[str, AlgorithmSpec] = {
             "Improved PSO (adaptive fractional-order velocity)",
             FractionalPSO(adaptive=True),
             {"alpha_start": 0.9, **_TVAC, "fractional_coefficients": "exact"},
-            "Song, Wang & Zou, Eqs. 13-19; c1/c2 schedule from the TVAC lineage (spec Q1)",
+            "Song, Wang & Zou, Eqs. 13-19; c1/c2 schedule from the TVAC lineage (docs/design.md)",
         ),
         AlgorithmSpec(
             "fopso",
             "FOPSO (fractional-order velocity)",
             FractionalPSO(adaptive=False),
             {"alpha": 0.74, "c1": 2.0, "c2": 2.0, "fractional_coefficients": "exact"},
-            "Pires et al. 2010; alpha = 0.74 calibrated to the paper's Table II (spec Q10)",
+            "Pires et al. 2010; alpha = 0.74 calibrated to the paper's Table II (docs/design.md)",
         ),
         AlgorithmSpec(
             "pso_ldiw",
@@ -450,7 +450,7 @@ ALGORITHMS: dict[str, AlgorithmSpec] = {
             "SDPSO (switching delayed PSO, reconstructed)",
             SwitchingDelayedPSO(),
             {"state_coefficients": [[2.0, 2.0], [2.1, 1.9], [2.2, 1.8], [1.8, 2.2]]},
-            "Zeng et al. 2016; reconstructed from the abstract and lineage (spec 2.4, Q9)",
+            "Zeng et al. 2016; reconstructed from the abstract and lineage (docs/design.md)",
             reconstructed=True,
         ),
         AlgorithmSpec(
@@ -458,7 +458,7 @@ ALGORITHMS: dict[str, AlgorithmSpec] = {
             "MDPSO (multimodal delayed PSO)",
             MultimodalDelayedPSO(),
             {"w_start": 0.9, "w_end": 0.4, **_TVAC},
-            "Song, Wang & Zou 2017; equations as in two public implementations (spec 2.5)",
+            "Song, Wang & Zou 2017; equations as in two public implementations (docs/design.md)",
         ),
     )
 }

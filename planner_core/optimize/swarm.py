@@ -174,11 +174,11 @@ def run_swarm(
 ) -> tuple[Swarm, FloatArray, int, Status, str, float]:
     """Run the shared PSO loop; returns the final swarm, the history and how it ended.
 
-    Order per iteration (spec section 1.3): the algorithm's velocity rule, velocity clamp
-    ``|v| <= velocity_clamp * (upper - lower)``, position update (Eqs. 12/14), bound handling,
-    evaluation, synchronous pbest/gbest update. Swarm arrays are updated in place; the bounds
-    are expanded to full ``(R, S, D)`` arrays once, so that the clamps run over contiguous
-    memory instead of broadcasting a ``(D,)`` row.
+    Order per iteration (``docs/design.md``, "The optimisers"): the algorithm's velocity
+    rule, velocity clamp ``|v| <= velocity_clamp * (upper - lower)``, position update
+    (Eqs. 12/14), bound handling, evaluation, synchronous pbest/gbest update. Swarm arrays
+    are updated in place; the bounds are expanded to full ``(R, S, D)`` arrays once, so that
+    the clamps run over contiguous memory instead of broadcasting a ``(D,)`` row.
     """
     started = time.perf_counter()
     repetitions = len(generators)
