@@ -14,8 +14,38 @@ import time
 import numpy as np
 from _timing import median_seconds
 
+from planner_core.cost import PathCost
+from planner_core.curves import BezierCurve
 from planner_core.grid_map import BUILTIN_MAPS
-from planner_core.planner import PlanSettings, _Problem, plan
+from planner_core.optimize import minimize
+from planner_core.planner import PlanSettings, plan
+
+SEARCH_SAMPLES = 256  # the single Bezier curve's search samples (planner_core.methods)
+
+
+class SearchCost:
+    """The default plan's first-attempt search cost: 5 free control points, map bounds."""
+
+    def __init__(self, builtin_name: str, start: np.ndarray, goal: np.ndarray) -> None:
+        grid = BUILTIN_MAPS[builtin_name].grid
+        settings = PlanSettings()
+        x_min, x_max, y_min, y_max = grid.extent
+        margin = 0.25 * max(x_max - x_min, y_max - y_min)
+        lower = np.tile([x_min - margin, y_min - margin], 5)
+        upper = np.tile([x_max + margin, y_max + margin], 5)
+        self.bounds = np.stack([lower, upper], axis=1)
+        self.encoding = BezierCurve(start, goal, 5, self.bounds)
+        self.cost = PathCost(
+            grid,
+            self.encoding.sampled(SEARCH_SAMPLES),
+            settings.weights,
+            settings.clearance_for(grid),
+            settings.curvature_derivative,
+            np.float32,
+        )
+
+    def __call__(self, positions: np.ndarray) -> np.ndarray:
+        return self.cost(self.encoding.control_points(positions))
 
 
 def main() -> None:
@@ -29,11 +59,9 @@ def main() -> None:
     one_attempt = median_seconds(
         lambda: plan(builtin.grid, start, goal, PlanSettings(seed=next(seeds), max_attempts=1)), 30
     )
-    problem = _Problem(builtin.grid, start, goal, PlanSettings(), 5)
+    problem = SearchCost("paper_fig3", start, goal)
 
     def search_only() -> None:
-        from planner_core.optimize import minimize
-
         minimize(problem, problem.bounds, swarm_size=50, iterations=100, seed=next(seeds))
 
     search = median_seconds(search_only, 30)

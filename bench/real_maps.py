@@ -197,7 +197,7 @@ def main() -> None:
     }
     rows: list[dict] = []
     pool = ThreadPoolExecutor(max_workers=2)
-    pending = []
+    pending: list[tuple[dict, Pair, Path]] = []
     for set_name, pairs in sets.items():
         for method in methods:
             for index, pair in enumerate(pairs):
@@ -237,8 +237,12 @@ def main() -> None:
                     "message": result.message,
                 }
                 rows.append(row)
-                pending.append((row, pool.submit(check, pair.yaml, path, pair.radius)))
-    for row, future in pending:
+                pending.append((row, pair, path))
+    # The checks run after every plan, so their CPU does not slow the plans being timed.
+    futures = [
+        (row, pool.submit(check, pair.yaml, path, pair.radius)) for row, pair, path in pending
+    ]
+    for row, future in futures:
         verdict = future.result()
         row["ok"] = bool(verdict["ok"])
         row["check"] = verdict
