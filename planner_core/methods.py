@@ -126,6 +126,8 @@ class CurveMethod(Protocol):
 
     name: str
     default_algorithm: str
+    follows_route: bool
+    """Whether the curve's size is taken from the grid route (not known before the search)."""
 
     def encoding(
         self, context: AttemptContext, attempt: int, previous: Attempt | None
@@ -223,6 +225,7 @@ class _WayPointMethod:
     """Shared seeding of the two methods whose particles are free points in the map."""
 
     default_algorithm = "improved_pso"
+    follows_route = False
 
     def polish(
         self, encoding: Encoding, positions: FloatArray, cost: Callable[[FloatArray], FloatArray]
@@ -414,6 +417,7 @@ class CompositeMethod:
 
     name = "composite"
     default_algorithm = "improved_pso"
+    follows_route = True
 
     def encoding(self, context: AttemptContext, attempt: int, previous: Attempt | None) -> Encoding:
         if previous is not None and isinstance(previous.encoding, CompositeEncoding):

@@ -510,6 +510,22 @@ def _requested_methods(settings: PlanSettings) -> list[CurveMethod]:
     return [METHODS[settings.method]]
 
 
+def first_search_dimension(
+    grid: GridMap, start: ArrayLike, goal: ArrayLike, settings: PlanSettings
+) -> int | None:
+    """Free parameters of the first attempt's particle, end conditions included.
+
+    None where the curve's size follows the grid route (``composite``, and ``auto``, which
+    picks its method by the route).
+    """
+    methods = _requested_methods(settings)
+    if len(methods) != 1 or methods[0].follows_route:
+        return None
+    ends = (np.asarray(start, dtype=np.float64), np.asarray(goal, dtype=np.float64))
+    context = _context(grid, ends[0], ends[1], None, settings)
+    return methods[0].encoding(context, 0, None).dimension
+
+
 def _method_plan(settings: PlanSettings, found: Route) -> list[tuple[CurveMethod, int]]:
     """The methods to try, in order, with their number of attempts.
 

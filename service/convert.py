@@ -7,6 +7,7 @@ from typing import Any
 
 from planner_core.benchmarks import FUNCTIONS
 from planner_core.optimize import ALGORITHMS
+from planner_core.planner import first_search_dimension
 from planner_core.schema import (
     BuiltinMap,
     Limits,
@@ -77,12 +78,10 @@ def plan_submission(request: PlanRequest, config: Settings, maps: MapResolver) -
         inline = EncodedGrid.of(prepared.grid)
         reference = {"id": inline.id}
     settings, grid = prepared.settings, prepared.grid
-    segments = settings.method == "cubic_segments"
-    free = settings.waypoints if segments else settings.control_points - 2
     spec = PlanSpec(reference, prepared.start, prepared.goal, settings, request.kinematics)
     sizes = {
         "cells": grid.width * grid.height,
-        "dimensions": 2 * free,
+        "dimensions": first_search_dimension(grid, prepared.start, prepared.goal, settings),
         "evaluations": settings.swarm_size * (settings.iterations + 1),
         "work": prepared.work,
     }

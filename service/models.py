@@ -137,7 +137,10 @@ class ValidatedPlan(BaseModel):
 
     request: dict[str, Any]
     cells: int
-    dimensions: int
+    dimensions: int | None = Field(
+        description="free parameters of the first attempt's particle (end conditions "
+        "included); null where the curve's size follows the grid route (composite, auto)"
+    )
     evaluations: int
     work: int = Field(description="swarm_size x iterations x search_samples x max_attempts")
 

@@ -6,6 +6,7 @@ import json
 import time
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import pytest
 from fastapi.testclient import TestClient
@@ -76,9 +77,29 @@ def test_validate_only_queues_nothing(client: TestClient) -> None:
     response = client.post("/v1/plans", params={"validate_only": "true"}, json=CASE_I)
     assert response.status_code == 200
     body = response.json()
-    assert body["cells"] == 256 and body["dimensions"] == 10 and body["evaluations"] == 50 * 101
+    assert body["cells"] == 256 and body["evaluations"] == 50 * 101
+    assert body["dimensions"] is None  # auto: the route picks the curve
     assert body["request"]["curve"]["control_points"] == 7
     assert client.get("/v1/plans").json()["total"] == before
+
+
+@pytest.mark.parametrize(
+    ("curve", "start", "dimensions"),
+    [
+        ({"method": "bezier"}, {}, 10),
+        ({"method": "bezier"}, {"heading": 0.5}, 9),
+        ({"method": "bezier"}, {"heading": 0.5, "curvature": 0.01}, 8),
+        ({"method": "cubic_segments", "waypoints": 4}, {"heading": 0.5}, 7),
+        ({"method": "composite"}, {}, None),
+    ],
+)
+def test_validate_only_counts_the_free_parameters(
+    client: TestClient, curve: dict[str, Any], start: dict[str, float], dimensions: int | None
+) -> None:
+    body = {**CASE_I, "curve": curve, "start": {**CASE_I["start"], **start}}
+    response = client.post("/v1/plans", params={"validate_only": "true"}, json=body)
+    assert response.status_code == 200, response.text
+    assert response.json()["dimensions"] == dimensions
 
 
 @pytest.mark.parametrize(

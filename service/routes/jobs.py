@@ -107,10 +107,10 @@ def build_router(
     ) -> Response:
         submission = await run_in_threadpool(validate, body, settings, manager, catalogue)
         if validate_only:
-            checked = validated_model.model_validate(
-                {"request": body.model_dump(mode="json"), **submission.sizes}  # type: ignore[attr-defined]
-            )
-            return JSONResponse(checked.model_dump(mode="json"), status_code=200)
+            # The sizes are plain ints (or None) and the request was just validated: built as
+            # the response model's JSON directly, a 4-million-cell map is not walked twice more.
+            checked = {"request": body.model_dump(mode="json"), **submission.sizes}  # type: ignore[attr-defined]
+            return JSONResponse(checked, status_code=200)
         idempotency = None
         if idempotency_key is not None:
             canonical = json.dumps(submission.spec, sort_keys=True)
