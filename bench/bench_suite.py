@@ -5,7 +5,9 @@ Each measurement runs the whole suite one way and returns its cells; today there
 Every measurement's cells are compared, bit for bit, with a stored run of the same settings
 in ``bench/data/table2_reference.json`` (exact best, mean, std and success rate, and SHA-256
 digests of each cell's 50 final values and its mean curve), recorded from the ``pathplan
-bench`` JSON of commit 93b0790, before the suite was made faster.
+bench`` JSON of commit 93b0790, before the suite was made faster; the improved PSO, SDPSO and
+MDPSO cells again once Eq. 19's Gram matrix was made exact (their rounding had followed the
+CPU's BLAS kernel).
 
 Run:
     python bench/bench_suite.py                    # the full protocol, 20000 iterations
@@ -67,7 +69,7 @@ def run_cli(settings: Settings) -> Run:
     """``pathplan bench --preset paper --jobs N`` in a subprocess; its JSON holds the cells."""
     with tempfile.TemporaryDirectory() as folder:
         output = Path(folder) / "bench.json"
-        command = [sys.executable, "-m", "service.cli", "bench", "--preset", "paper"]
+        command = [sys.executable, "-m", "planner_core.cli", "bench", "--preset", "paper"]
         command += ["--jobs", str(settings.jobs), "--json", str(output), "--plot", ""]
         if settings.iterations is not None:
             command += ["--iterations", str(settings.iterations)]

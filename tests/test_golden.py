@@ -1,12 +1,14 @@
 """Bit-for-bit equivalence with the optimiser as it was before the speed-ups.
 
 ``data/optimize_golden.json`` was recorded with commit 93b0790 (the last one before the suite
-was made faster): for every (algorithm, function) cell of the paper's shape (S = D = 20) at
-150 iterations and 3 repetitions, seed 0, the exact final values and a SHA-256 of the mean
-curve; and for every algorithm on a 6-D Sphere the hashes of ``x`` and ``history`` with
-reflecting bounds, without a velocity clamp, with given initial particles, and the improved
-PSO with shifted coefficients. Any change to the floating-point operations, their order or the
-random numbers drawn shows up here.
+was made faster); the cells and runs of the three algorithms that use the evolutionary factor
+(improved PSO, SDPSO, MDPSO) were recorded again when Eq. 19's Gram matrix was made exact,
+because before that their rounding followed the CPU's BLAS kernel. For every (algorithm,
+function) cell of the paper's shape (S = D = 20) at 150 iterations and 3 repetitions, seed 0:
+the exact final values and a SHA-256 of the mean curve; and for every algorithm on a 6-D
+Sphere the hashes of ``x`` and ``history`` with reflecting bounds, without a velocity clamp,
+with given initial particles, and the improved PSO with shifted coefficients. Any change to
+the floating-point operations, their order or the random numbers drawn shows up here.
 """
 
 from __future__ import annotations

@@ -109,6 +109,19 @@ def test_mean_distances_and_evolutionary_factor_by_hand() -> None:
     assert evolutionary_factor(collapsed, np.array([0]))[0] == 0.0
 
 
+@pytest.mark.parametrize("scale", [1e-9, 1.0, 3e7])
+def test_mean_distances_are_exact_whatever_the_summation_order(scale: float) -> None:
+    """Eq. 19 against direct pairwise differences, and bit for bit the same when the
+    dimensions come in another order (so the Gram matrix's sums run in another order)."""
+    rng = np.random.default_rng(4)
+    swarm = rng.standard_normal((7, 20, 20)) * scale + 5 * scale
+    distances = mean_distances(swarm)
+    pairwise = np.sqrt(((swarm[:, :, None] - swarm[:, None]) ** 2).sum(-1)).sum(-1) / 19
+    np.testing.assert_allclose(distances, pairwise, rtol=1e-6)
+    for _ in range(3):
+        assert np.array_equal(mean_distances(swarm[..., rng.permutation(20)]), distances)
+
+
 def test_fractional_coefficients_by_hand() -> None:
     exact = fractional_coefficients(np.array(0.5))
     np.testing.assert_allclose(exact, [0.5, 0.125, 0.0625, 0.0390625])

@@ -11,6 +11,7 @@ yields exactly the same numbers as one draw per iteration.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -79,11 +80,14 @@ class Swarm:
 def mean_distances(position: FloatArray, scratch: Scratch | None = None) -> FloatArray:
     """Eq. 19: mean Euclidean distance from each particle to the others, shape ``(R, S)``.
 
-    Uses the Gram matrix of the positions centred on the swarm mean, so one batched matrix
-    product serves all repetitions and centring keeps the result accurate when the swarm has
-    collapsed far from the origin. The mean sums the particles in order, as ``np.mean`` over
-    the particle axis does, but over a particle-major copy, whose rows are whole
-    ``(..., D)`` blocks instead of D-long strips. With ``scratch`` the result and every
+    The distances come from the Gram matrix of the positions centred on the swarm mean, one
+    batched matrix product for all repetitions, computed exactly: the centred coordinates are
+    rounded to integers of at most ``b`` bits in units of a power of two per repetition
+    (``b = (51 - ceil(log2 D)) // 2``, 23 bits at D = 20, so within 2^-23 of the swarm's
+    largest centred coordinate), so every product, sum and squared distance is an integer
+    below 2^53. The BLAS kernel's summation order, which differs between CPUs, then cannot
+    change the result: the same seed gives the same swarm on every machine. The mean sums
+    the particles in order over a particle-major copy. With ``scratch`` the result and every
     temporary live in its buffers (the result is overwritten by the next call).
     """
     work = Scratch() if scratch is None else scratch
@@ -94,6 +98,11 @@ def mean_distances(position: FloatArray, scratch: Scratch | None = None) -> Floa
     np.true_divide(mean, count, out=mean)
     centred = work.get("distance_centred", position.shape)
     np.subtract(position, mean[..., None, :], out=centred)
+    largest = np.max(np.abs(centred, out=work.get("distance_abs", position.shape)), axis=(-2, -1))
+    bits = (51 - math.ceil(math.log2(dimension))) // 2
+    exponent = np.frexp(largest)[1]
+    np.ldexp(centred, (bits - exponent)[..., None, None], out=centred)
+    np.rint(centred, out=centred)
     gram = work.get("distance_gram", (*batch, count, count))
     np.matmul(centred, np.swapaxes(centred, -1, -2), out=gram)
     norms = np.diagonal(gram, axis1=-2, axis2=-1)
@@ -101,12 +110,10 @@ def mean_distances(position: FloatArray, scratch: Scratch | None = None) -> Floa
     np.add(norms[..., :, None], norms[..., None, :], out=squared)
     np.multiply(gram, 2.0, out=gram)
     np.subtract(squared, gram, out=squared)
-    np.maximum(squared, 0.0, out=squared)
-    squared.reshape(*batch, count * count)[..., :: count + 1] = 0.0
     np.sqrt(squared, out=squared)
     distances = np.add.reduce(squared, axis=-1, out=work.get("distances", (*batch, count)))
     np.true_divide(distances, count - 1, out=distances)
-    return distances
+    return np.ldexp(distances, (exponent - bits)[..., None], out=distances)
 
 
 def evolutionary_factor(
