@@ -98,10 +98,11 @@ def mean_distances(position: FloatArray, scratch: Scratch | None = None) -> Floa
     np.true_divide(mean, count, out=mean)
     centred = work.get("distance_centred", position.shape)
     np.subtract(position, mean[..., None, :], out=centred)
-    largest = np.max(np.abs(centred, out=work.get("distance_abs", position.shape)), axis=(-2, -1))
+    magnitude = np.abs(centred, out=work.get("distance_abs", position.shape))
+    largest = magnitude.reshape(*batch, count * dimension).max(axis=-1)
     bits = (51 - math.ceil(math.log2(dimension))) // 2
-    exponent = np.frexp(largest)[1]
-    np.ldexp(centred, (bits - exponent)[..., None, None], out=centred)
+    shift = np.clip(bits - np.frexp(largest)[1], -1022, 1023)
+    np.multiply(centred, np.ldexp(1.0, shift)[..., None, None], out=centred)
     np.rint(centred, out=centred)
     gram = work.get("distance_gram", (*batch, count, count))
     np.matmul(centred, np.swapaxes(centred, -1, -2), out=gram)
@@ -113,7 +114,7 @@ def mean_distances(position: FloatArray, scratch: Scratch | None = None) -> Floa
     np.sqrt(squared, out=squared)
     distances = np.add.reduce(squared, axis=-1, out=work.get("distances", (*batch, count)))
     np.true_divide(distances, count - 1, out=distances)
-    return np.ldexp(distances, (exponent - bits)[..., None], out=distances)
+    return np.multiply(distances, np.ldexp(1.0, -shift)[..., None], out=distances)
 
 
 def evolutionary_factor(
