@@ -226,6 +226,25 @@ class _WayPointMethod:
 
     default_algorithm = "improved_pso"
     follows_route = False
+    encoding_type: type[BezierCurve] | type[CubicSegments]
+
+    def _encoding(
+        self, context: AttemptContext, inner: int, reference: FloatArray | None = None
+    ) -> Encoding:
+        """The method's curve of ``inner`` free points between the context's ends."""
+        return self.encoding_type(
+            context.start,
+            context.goal,
+            inner,
+            _map_bounds(context, inner),
+            context.ends,
+            floor=context.floor,
+            reference=reference,
+        )
+
+    def curve(self, curve: Curve) -> Encoding:
+        points = curve.points
+        return self.encoding_type(points[0], points[-1], len(points) - 2, _no_bounds(points))
 
     def polish(
         self, encoding: Encoding, positions: FloatArray, cost: Callable[[FloatArray], FloatArray]
@@ -274,39 +293,19 @@ class BezierMethod(_WayPointMethod):
     """The paper's single high-degree Bezier curve, with more control points at each restart."""
 
     name = "bezier"
+    encoding_type = BezierCurve
 
     def encoding(self, context: AttemptContext, attempt: int, previous: Attempt | None) -> Encoding:
         points = context.control_points + attempt * context.degree_step
-        inner = min(points, context.max_control_points) - 2
-        return BezierCurve(
-            context.start,
-            context.goal,
-            inner,
-            _map_bounds(context, inner),
-            context.ends,
-            floor=context.floor,
-        )
+        return self._encoding(context, min(points, context.max_control_points) - 2)
 
     def _inner_guess(self, encoding: Encoding, target: FloatArray, t: FloatArray) -> FloatArray:
         return _fit_inner_points(target, t, encoding.start, encoding.goal, encoding.inner)
 
-    def curve(self, curve: Curve) -> Encoding:
-        points = curve.points
-        return BezierCurve(points[0], points[-1], len(points) - 2, _no_bounds(points))
-
     def resume(self, context: AttemptContext, tail: Curve) -> tuple[Encoding, FloatArray]:
         """The tail is a Bezier curve of the same degree: its ends moved to the new ones."""
         points = _moved(tail.points, context)
-        inner = len(points) - 2
-        encoding = BezierCurve(
-            context.start,
-            context.goal,
-            inner,
-            _map_bounds(context, inner),
-            context.ends,
-            floor=context.floor,
-            reference=points,
-        )
+        encoding = self._encoding(context, len(points) - 2, reference=points)
         return encoding, encoding.positions(points)
 
 
@@ -315,24 +314,13 @@ class SegmentsMethod(_WayPointMethod):
 
     name = "cubic_segments"
     default_algorithm = "mdpso"
+    encoding_type = CubicSegments
 
     def encoding(self, context: AttemptContext, attempt: int, previous: Attempt | None) -> Encoding:
-        inner = context.waypoints + attempt
-        return CubicSegments(
-            context.start,
-            context.goal,
-            inner,
-            _map_bounds(context, inner),
-            context.ends,
-            floor=context.floor,
-        )
+        return self._encoding(context, context.waypoints + attempt)
 
     def _inner_guess(self, encoding: Encoding, target: FloatArray, t: FloatArray) -> FloatArray:
         return spread_along(target, encoding.inner)
-
-    def curve(self, curve: Curve) -> Encoding:
-        points = curve.points
-        return CubicSegments(points[0], points[-1], len(points) - 2, _no_bounds(points))
 
     def resume(self, context: AttemptContext, tail: Curve) -> tuple[Encoding, FloatArray]:
         """The tail's way points, respread along its polyline when fewer remain than the
@@ -342,16 +330,7 @@ class SegmentsMethod(_WayPointMethod):
         if len(points) - 2 < max(needed, 1):
             inner = spread_along(points, max(needed, 1))
             points = np.vstack([points[0], inner, points[-1]])
-        inner_count = len(points) - 2
-        encoding = CubicSegments(
-            context.start,
-            context.goal,
-            inner_count,
-            _map_bounds(context, inner_count),
-            context.ends,
-            floor=context.floor,
-            reference=points,
-        )
+        encoding = self._encoding(context, len(points) - 2, reference=points)
         return encoding, encoding.positions(points)
 
 
