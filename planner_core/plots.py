@@ -39,7 +39,6 @@ def plot_plans(
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.colors import ListedColormap
 
     figure = plt.figure(figsize=(12, 5.6))
     layout = figure.add_gridspec(2, 2, width_ratios=[1.1, 1])
@@ -47,15 +46,7 @@ def plot_plans(
     kappa_axis = figure.add_subplot(layout[0, 1])
     dkappa_axis = figure.add_subplot(layout[1, 1], sharex=kappa_axis)
     x0, x1, y0, y1 = grid.extent
-    world.imshow(
-        grid.blocked.astype(np.uint8),
-        cmap=ListedColormap(["white", "0.15"]),
-        vmin=0,
-        vmax=1,
-        origin="lower",
-        extent=(x0, x1, y0, y1),
-        interpolation="nearest",
-    )
+    _map_image(world, grid)
     for index, (result, label) in enumerate(zip(results, labels, strict=True)):
         colour = COLOURS[index % len(COLOURS)]
         polygon = result.control_points
