@@ -107,10 +107,14 @@ def build_router(
     ) -> Response:
         submission = await run_in_threadpool(validate, body, settings, manager, catalogue)
         if validate_only:
-            # The sizes are plain ints (or None) and the request was just validated: built as
-            # the response model's JSON directly, a 4-million-cell map is not walked twice more.
-            checked = {"request": body.model_dump(mode="json"), **submission.sizes}  # type: ignore[attr-defined]
-            return JSONResponse(checked, status_code=200)
+            # The response model's JSON, written by pydantic's serialiser straight from the
+            # validated request: a 4-million-cell map is neither re-validated nor turned into
+            # Python objects again (the sizes are plain ints or None).
+            request_json = body.model_dump_json()  # type: ignore[attr-defined]
+            sizes = "".join(
+                f",{json.dumps(k)}:{json.dumps(v)}" for k, v in submission.sizes.items()
+            )
+            return Response(f'{{"request":{request_json}{sizes}}}', media_type="application/json")
         idempotency = None
         if idempotency_key is not None:
             canonical = json.dumps(submission.spec, sort_keys=True)
