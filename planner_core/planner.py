@@ -521,8 +521,9 @@ def first_search_dimension(
     methods = _requested_methods(settings)
     if len(methods) != 1 or methods[0].follows_route:
         return None
-    ends = (np.asarray(start, dtype=np.float64), np.asarray(goal, dtype=np.float64))
-    context = _context(grid, ends[0], ends[1], None, settings)
+    start_point = np.asarray(start, dtype=np.float64)
+    goal_point = np.asarray(goal, dtype=np.float64)
+    context = _context(grid, start_point, goal_point, None, settings)
     return methods[0].encoding(context, 0, None).dimension
 
 
