@@ -15,29 +15,26 @@ import numpy as np
 from _timing import median_seconds
 
 from planner_core.cost import PathCost
-from planner_core.curves import BezierCurve
 from planner_core.grid_map import BUILTIN_MAPS
 from planner_core.optimize import minimize
-from planner_core.planner import PlanSettings, plan
+from planner_core.planner import PlanSettings, first_encoding, plan
 
 SEARCH_SAMPLES = 256  # the single Bezier curve's search samples (planner_core.methods)
 
 
 class SearchCost:
-    """The default plan's first-attempt search cost: 5 free control points, map bounds."""
+    """The default plan's first-attempt search cost (the single Bezier curve's encoding)."""
 
     def __init__(self, builtin_name: str, start: np.ndarray, goal: np.ndarray) -> None:
         grid = BUILTIN_MAPS[builtin_name].grid
-        settings = PlanSettings()
-        x_min, x_max, y_min, y_max = grid.extent
-        margin = 0.25 * max(x_max - x_min, y_max - y_min)
-        lower = np.tile([x_min - margin, y_min - margin], 5)
-        upper = np.tile([x_max + margin, y_max + margin], 5)
-        self.bounds = np.stack([lower, upper], axis=1)
-        self.encoding = BezierCurve(start, goal, 5, self.bounds)
+        settings = PlanSettings(method="bezier")
+        encoding = first_encoding(grid, start, goal, settings)
+        assert encoding is not None
+        self.encoding = encoding
+        self.bounds = encoding.bounds
         self.cost = PathCost(
             grid,
-            self.encoding.sampled(SEARCH_SAMPLES),
+            encoding.sampled(SEARCH_SAMPLES),
             settings.weights,
             settings.clearance_for(grid),
             settings.curvature_derivative,
@@ -71,7 +68,7 @@ def main() -> None:
 
         optimizer = ps.single.GlobalBestPSO(
             n_particles=50,
-            dimensions=10,
+            dimensions=problem.encoding.dimension,
             options={"c1": 2.0, "c2": 2.0, "w": 0.7},
             bounds=(problem.bounds[:, 0], problem.bounds[:, 1]),
         )

@@ -510,10 +510,10 @@ def _requested_methods(settings: PlanSettings) -> list[CurveMethod]:
     return [METHODS[settings.method]]
 
 
-def first_search_dimension(
+def first_encoding(
     grid: GridMap, start: ArrayLike, goal: ArrayLike, settings: PlanSettings
-) -> int | None:
-    """Free parameters of the first attempt's particle, end conditions included.
+) -> Encoding | None:
+    """The first attempt's curve encoding (its ``dimension`` is the particle's size).
 
     None where the curve's size follows the grid route (``composite``, and ``auto``, which
     picks its method by the route).
@@ -524,7 +524,7 @@ def first_search_dimension(
     start_point = np.asarray(start, dtype=np.float64)
     goal_point = np.asarray(goal, dtype=np.float64)
     context = _context(grid, start_point, goal_point, None, settings)
-    return methods[0].encoding(context, 0, None).dimension
+    return methods[0].encoding(context, 0, None)
 
 
 def _method_plan(settings: PlanSettings, found: Route) -> list[tuple[CurveMethod, int]]:

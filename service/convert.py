@@ -7,7 +7,7 @@ from typing import Any
 
 from planner_core.benchmarks import FUNCTIONS
 from planner_core.optimize import ALGORITHMS
-from planner_core.planner import first_search_dimension
+from planner_core.planner import first_encoding
 from planner_core.schema import (
     BuiltinMap,
     Limits,
@@ -79,9 +79,10 @@ def plan_submission(request: PlanRequest, config: Settings, maps: MapResolver) -
         reference = {"id": inline.id}
     settings, grid = prepared.settings, prepared.grid
     spec = PlanSpec(reference, prepared.start, prepared.goal, settings, request.kinematics)
+    encoding = first_encoding(grid, prepared.start, prepared.goal, settings)
     sizes = {
         "cells": grid.width * grid.height,
-        "dimensions": first_search_dimension(grid, prepared.start, prepared.goal, settings),
+        "dimensions": None if encoding is None else encoding.dimension,
         "evaluations": settings.swarm_size * (settings.iterations + 1),
         "work": prepared.work,
     }
