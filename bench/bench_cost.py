@@ -9,8 +9,8 @@ from __future__ import annotations
 import numpy as np
 from _timing import median_seconds
 
-from planner_core.cost import PathCost
-from planner_core.grid_map import BUILTIN_MAPS
+from planner_core.maps.grid import BUILTIN_MAPS
+from planner_core.planning.cost import PathCost
 
 
 def main() -> None:

@@ -13,7 +13,7 @@ import time
 
 from distributed import Client, LocalCluster
 
-from planner_core.suite import run_cell, suite_cells
+from planner_core.optimize.suite import run_cell, suite_cells
 
 
 def main() -> None:
@@ -35,7 +35,7 @@ def main() -> None:
             ) as cluster,
             Client(cluster) as client,
         ):
-            client.run(lambda: __import__("planner_core.suite"))
+            client.run(lambda: __import__("planner_core.optimize.suite"))
             started = time.perf_counter()
             results = client.gather(client.map(run_cell, specs, pure=False))
             times[workers] = time.perf_counter() - started

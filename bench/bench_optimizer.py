@@ -16,8 +16,8 @@ import time
 import numpy as np
 from _timing import median_seconds as timed_median
 
-from planner_core.benchmarks import sphere
 from planner_core.optimize import ALGORITHMS, minimize
+from planner_core.optimize.benchmarks import sphere
 
 ITERATIONS = 2000
 BOUNDS = np.tile([-100.0, 100.0], (20, 1))

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from planner_core.suite import PAPER_PROTOCOL
+from planner_core.optimize.suite import PAPER_PROTOCOL
 
 REFERENCE = Path(__file__).parent / "data" / "table2_reference.json"
 STATISTICS = ("best", "mean", "std", "success_rate")

@@ -14,8 +14,8 @@ from dataclasses import replace
 
 import numpy as np
 
-from planner_core.grid_map import BUILTIN_MAPS
-from planner_core.planner import PlanSettings, plan
+from planner_core.maps.grid import BUILTIN_MAPS
+from planner_core.planning.planner import PlanSettings, plan
 
 
 def cell(values: list[float], digits: str) -> str:

@@ -43,10 +43,10 @@ from pathlib import Path
 import numpy as np
 from scipy import ndimage
 
-from planner_core.grid_map import GridMap
-from planner_core.grid_search import grid_path
-from planner_core.planner import PlanSettings, plan
-from planner_core.schema import plan_result_json
+from planner_core.contract.schema import plan_result_json
+from planner_core.maps.grid import GridMap
+from planner_core.maps.route import grid_path
+from planner_core.planning.planner import PlanSettings, plan
 
 SHARED = Path(__file__).resolve().parents[2] / "shared"
 REAL_MAPS = ("tb3_sandbox", "100by100_10", "100by100_15")

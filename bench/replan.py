@@ -8,7 +8,7 @@ error (``--noise``: a lateral offset of that standard deviation in metres, drawn
 it would put the robot inside the inflated obstacles, and a heading error of
 ``--heading-noise`` radians) unless it is 0. Each step it runs
 
-* the **replan**: ``planner_core.planner.replan`` continuing its current path, and
+* the **replan**: ``planner_core.planning.planner.replan`` continuing its current path, and
 * a **fresh plan** from the same pose (the same heading and curvature held), timed in the
   same run,
 
@@ -41,11 +41,11 @@ import numpy as np
 from real_maps import SHARED, load, nav2_pairs
 from scipy.spatial import cKDTree
 
-from planner_core.grid_map import GridMap
-from planner_core.methods import METHODS
-from planner_core.planner import PlanResult, PlanSettings, plan, replan
-from planner_core.poses import Pose
-from planner_core.schema import plan_result_json
+from planner_core.contract.schema import plan_result_json
+from planner_core.geometry.poses import Pose
+from planner_core.maps.grid import GridMap
+from planner_core.planning.methods import METHODS
+from planner_core.planning.planner import PlanResult, PlanSettings, plan, replan
 
 
 @dataclass

@@ -26,20 +26,18 @@ from typing import Any
 import numpy as np
 from pydantic import ValidationError
 
-from planner_core.benchmarks import FUNCTIONS
-from planner_core.grid_map import BUILTIN_MAPS, MapError
-from planner_core.map_files import map_object
-from planner_core.optimize import ALGORITHMS
-from planner_core.planner import NoPathError, PlanningError, plan
-from planner_core.planner import PlanResult as PlannedPath
-from planner_core.schema import (
+from planner_core.contract.schema import (
     PlanRequest,
     PreparedPlan,
     RequestError,
     plan_result_json,
     prepare_plan,
 )
-from planner_core.suite import (
+from planner_core.maps.formats import map_object
+from planner_core.maps.grid import BUILTIN_MAPS, MapError
+from planner_core.optimize import ALGORITHMS
+from planner_core.optimize.benchmarks import FUNCTIONS
+from planner_core.optimize.suite import (
     PAPER_PROTOCOL,
     QUICK_PRESET,
     CellResult,
@@ -47,6 +45,8 @@ from planner_core.suite import (
     run_cell,
     suite_cells,
 )
+from planner_core.planning.planner import NoPathError, PlanningError, plan
+from planner_core.planning.planner import PlanResult as PlannedPath
 
 PRESETS = {"paper": PAPER_PROTOCOL, "quick": QUICK_PRESET}
 FEASIBLE, INFEASIBLE, BAD_INPUT = 0, 1, 2

@@ -13,11 +13,11 @@ from typing import Any
 
 import numpy as np
 
-from planner_core.benchmarks import FUNCTIONS
-from planner_core.grid_map import GridMap
+from planner_core.maps.grid import GridMap
 from planner_core.optimize import ALGORITHMS
-from planner_core.planner import PlanResult
-from planner_core.suite import CellResult
+from planner_core.optimize.benchmarks import FUNCTIONS
+from planner_core.optimize.suite import CellResult
+from planner_core.planning.planner import PlanResult
 
 COLOURS = ("tab:red", "tab:blue", "tab:green", "tab:orange")
 

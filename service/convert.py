@@ -5,10 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-from planner_core.benchmarks import FUNCTIONS
-from planner_core.optimize import ALGORITHMS
-from planner_core.planner import first_encoding
-from planner_core.schema import (
+from planner_core.contract.schema import (
     BuiltinMap,
     Limits,
     MapResolver,
@@ -17,7 +14,10 @@ from planner_core.schema import (
     StoredMap,
     prepare_plan,
 )
-from planner_core.suite import PAPER_PROTOCOL, QUICK_PRESET
+from planner_core.optimize import ALGORITHMS
+from planner_core.optimize.benchmarks import FUNCTIONS
+from planner_core.optimize.suite import PAPER_PROTOCOL, QUICK_PRESET
+from planner_core.planning.planner import first_encoding
 from service.jobs import benchmark_time_limit
 from service.maps import EncodedGrid
 from service.models import BenchmarkRequest

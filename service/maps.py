@@ -2,7 +2,7 @@
 
 A map is stored as its normalised grid (shape, cell size, origin, blocked cells as packed
 bits), whatever form it came in; its id is a hash of exactly that, so the same map sent twice,
-in any form, is one map. :class:`GridCache` keeps :class:`~planner_core.grid_map.GridMap`
+in any form, is one map. :class:`GridCache` keeps :class:`~planner_core.maps.grid.GridMap`
 objects alive by id, because planner_core caches a map's derived fields (inflation, distance
 and obstacle fields) on the GridMap instance: a worker that keeps the object plans repeatedly on
 a map without recomputing them.
@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from planner_core.grid_map import GridMap
+from planner_core.maps.grid import GridMap
 
 if TYPE_CHECKING:
     from service.metrics import ServiceMetrics

@@ -1,7 +1,8 @@
 """Job, benchmark and catalogue models of the API; plan requests and results are the core's.
 
-The plan's JSON contract (``PlanRequest``, ``PlanResult``) lives in :mod:`planner_core.schema`,
-so the CLI and the API share it; this module adds what only the service has.
+The plan's JSON contract (``PlanRequest``, ``PlanResult``) lives in
+:mod:`planner_core.contract.schema`, so the CLI and the API share it; this module adds what only the
+service has.
 """
 
 from __future__ import annotations
@@ -10,8 +11,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, field_validator
 
-from planner_core.benchmarks import FUNCTIONS
-from planner_core.schema import (
+from planner_core.contract.schema import (
     AlgorithmName,
     CellListMap,
     OccupancyMap,
@@ -21,7 +21,8 @@ from planner_core.schema import (
     Strict,
     finite_or_null,
 )
-from planner_core.suite import SuiteResult
+from planner_core.optimize.benchmarks import FUNCTIONS
+from planner_core.optimize.suite import SuiteResult
 
 FunctionName = Literal["sphere", "rosenbrock", "penalized_1", "schwefel_2_21"]
 JobStatus = Literal["queued", "running", "succeeded", "failed", "cancelled"]

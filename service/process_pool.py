@@ -54,7 +54,7 @@ class PipeChannel:
 def serve(connection: Connection, db_path: str, cache_bytes: int) -> None:
     """A worker process's loop: run each task sent, until told to stop or the pipe closes."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is for the server, which stops us
-    import planner_core.planner  # noqa: F401  (the first task should not pay for the import)
+    import planner_core.planning.planner  # noqa: F401  (the first task should not pay for the import)
 
     grids = WorkerGrids(GridCache(cache_bytes))
     database: sqlite3.Connection | None = None

@@ -6,7 +6,7 @@ second time.
 
 * A plan: its map by reference (``{"builtin": name}`` or ``{"id": ...}``, an inline map being
   stored once under its content id), start, goal, the complete
-  :class:`~planner_core.planner.PlanSettings`, and the kinematics for the wheel speeds.
+  :class:`~planner_core.planning.planner.PlanSettings`, and the kinematics for the wheel speeds.
 * A benchmark: the suite's arguments; its cells are derived from them.
 
 PlanSettings (and BenchmarkSpec) are serialised from their dataclass fields with pydantic,
@@ -24,9 +24,9 @@ from typing import Any
 
 from pydantic import TypeAdapter
 
-from planner_core.planner import PlanSettings
-from planner_core.schema import KinematicsOptions
-from planner_core.suite import CellSpec, suite_cells
+from planner_core.contract.schema import KinematicsOptions
+from planner_core.optimize.suite import CellSpec, suite_cells
+from planner_core.planning.planner import PlanSettings
 
 VERSION = 1
 
@@ -112,7 +112,7 @@ class PlanSpec:
 
 @dataclass(frozen=True)
 class BenchmarkSpec:
-    """A benchmark-suite run: the arguments of :func:`~planner_core.suite.suite_cells`."""
+    """A benchmark-suite run: the arguments of :func:`~planner_core.optimize.suite.suite_cells`."""
 
     algorithms: list[str]
     functions: list[str]

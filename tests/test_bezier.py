@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from planner_core.bezier import (
+from planner_core.geometry.bezier import (
     BezierBasis,
     arc_length,
     bernstein,

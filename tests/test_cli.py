@@ -17,9 +17,9 @@ from typing import Any
 import pytest
 
 from planner_core.cli import collision_spans, main
-from planner_core.map_files import read_map_server
-from planner_core.planner import plan
-from planner_core.schema import PlanRequest, PlanResult, plan_result_json, prepare_plan
+from planner_core.contract.schema import PlanRequest, PlanResult, plan_result_json, prepare_plan
+from planner_core.maps.formats import read_map_server
+from planner_core.planning.planner import plan
 
 DATA = Path(__file__).parent / "data"
 QUICK = ["--set", "optimizer.iterations=30", "--set", "optimizer.swarm_size=20"]

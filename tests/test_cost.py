@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from planner_core.bezier import BezierBasis, sample_curve
-from planner_core.cost import CostWeights, PathCost
-from planner_core.curves import SampledCurve
-from planner_core.grid_map import GridMap
+from planner_core.geometry.bezier import BezierBasis, sample_curve
+from planner_core.geometry.curves import SampledCurve
+from planner_core.maps.grid import GridMap
+from planner_core.planning.cost import CostWeights, PathCost
 
 
 def _bezier(degree: int, samples: int) -> SampledCurve:

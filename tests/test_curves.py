@@ -5,10 +5,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from planner_core.bezier import curvature, curvature_derivative, evaluate
-from planner_core.bspline import basis_matrix, bezier_piece_matrix, clamped_knots
-from planner_core.cubic_segments import segment_control_points
-from planner_core.curves import BezierCurve, CompositeCurve, CubicSegments, Encoding, joint_jumps
+from planner_core.geometry.bezier import curvature, curvature_derivative, evaluate
+from planner_core.geometry.bspline import basis_matrix, bezier_piece_matrix, clamped_knots
+from planner_core.geometry.curves import (
+    BezierCurve,
+    CompositeCurve,
+    CubicSegments,
+    Encoding,
+    joint_jumps,
+)
+from planner_core.geometry.segments import segment_control_points
 
 
 def _polygon(seed: int = 0, count: int = 14) -> np.ndarray:

@@ -45,8 +45,8 @@ def client(cluster, tmp_path_factory: pytest.TempPathFactory) -> Iterator[TestCl
 def test_plan_on_the_cluster_matches_the_local_result(client: TestClient) -> None:
     job = finish(client, client.post("/v1/plans", json=CASE_I).headers["location"])
     assert job["status"] == "succeeded" and job["result"]["feasible"]
-    from planner_core.grid_map import BUILTIN_MAPS
-    from planner_core.planner import PlanSettings, plan
+    from planner_core.maps.grid import BUILTIN_MAPS
+    from planner_core.planning.planner import PlanSettings, plan
 
     local = plan(BUILTIN_MAPS["paper_fig3"].grid, (5, 5), (155, 155), PlanSettings(seed=1))
     assert job["result"]["control_points"] == local.control_points.tolist()
@@ -66,7 +66,7 @@ def test_benchmark_cells_run_as_separate_tasks(client: TestClient) -> None:
     assert job["status"] == "succeeded", job
     assert job["progress"]["cells_done"] == job["progress"]["cells"] == 4
     cells = {(c["algorithm"], c["function"]): c for c in job["result"]["cells"]}
-    from planner_core.suite import run_suite
+    from planner_core.optimize.suite import run_suite
 
     local = run_suite(
         ["pso_ldiw", "fopso"],
@@ -130,8 +130,8 @@ def test_plan_on_a_stored_map_gets_its_grid_through_the_scheduler(client: TestCl
     }
     jobs = [finish(client, client.post("/v1/plans", json=body).headers["location"]) for _ in "ab"]
     assert [job["status"] for job in jobs] == ["succeeded", "succeeded"], jobs
-    from planner_core.grid_map import GridMap
-    from planner_core.planner import PlanSettings, plan
+    from planner_core.maps.grid import GridMap
+    from planner_core.planning.planner import PlanSettings, plan
 
     local = plan(
         GridMap.from_blocked_cells(20, 20, 1.0, blocked),

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from planner_core.bezier import evaluate
-from planner_core.feasibility import (
+from planner_core.geometry.bezier import evaluate
+from planner_core.maps.collision import (
     ObstacleField,
     check_curve,
     check_pieces,
@@ -14,7 +14,7 @@ from planner_core.feasibility import (
     point_clearances,
     segment_violations,
 )
-from planner_core.grid_map import GridMap
+from planner_core.maps.grid import GridMap
 
 
 def _distance_to_blocked(grid: GridMap, point: np.ndarray) -> float:

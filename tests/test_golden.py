@@ -21,9 +21,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-from planner_core.benchmarks import sphere
 from planner_core.optimize import ALGORITHMS, minimize
-from planner_core.suite import run_cell, suite_cells
+from planner_core.optimize.benchmarks import sphere
+from planner_core.optimize.suite import run_cell, suite_cells
 
 GOLDEN = json.loads((Path(__file__).parent / "data" / "optimize_golden.json").read_text())
 BOUNDS = np.tile([-100.0, 100.0], (6, 1))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from planner_core.grid_map import BUILTIN_MAPS, GridMap, MapError
+from planner_core.maps.grid import BUILTIN_MAPS, GridMap, MapError
 
 
 def test_paper_map_cells(paper_map: GridMap) -> None:

@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from planner_core.feasibility import point_clearances, segment_violations
-from planner_core.grid_map import GridMap
-from planner_core.grid_search import GREEDY, NoGridPathError, grid_path, route, shortcut_polyline
+from planner_core.maps.collision import point_clearances, segment_violations
+from planner_core.maps.grid import GridMap
+from planner_core.maps.route import GREEDY, NoGridPathError, grid_path, route, shortcut_polyline
 
 
 def _field(seed: int, size: int = 60, share: float = 0.25) -> GridMap:

@@ -9,7 +9,7 @@ import time
 import httpx
 import pytest
 
-from planner_core.suite import run_cell, suite_cells
+from planner_core.optimize.suite import run_cell, suite_cells
 from tests.live import LONG, LiveServer, finish, long_plan, until_running
 
 pytestmark = pytest.mark.integration

@@ -14,7 +14,7 @@ import pytest
 from fastapi.testclient import TestClient
 from PIL import Image
 
-from planner_core.grid_map import GridMap
+from planner_core.maps.grid import GridMap
 from service.main import create_app
 from service.models import MapInfo
 from service.settings import Settings

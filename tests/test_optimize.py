@@ -8,7 +8,6 @@ from typing import Any
 import numpy as np
 import pytest
 
-from planner_core.benchmarks import sphere
 from planner_core.optimize import (
     ALGORITHMS,
     IterationInfo,
@@ -17,6 +16,7 @@ from planner_core.optimize import (
     mean_distances,
     minimize,
 )
+from planner_core.optimize.benchmarks import sphere
 from planner_core.optimize.swarm import Swarm
 
 BOUNDS = np.tile([-100.0, 100.0], (5, 1))

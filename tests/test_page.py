@@ -17,8 +17,8 @@ from typing import Any
 
 import pytest
 
-from planner_core.map_files import read_map_server
-from planner_core.schema import PlanResult
+from planner_core.contract.schema import PlanResult
+from planner_core.maps.formats import read_map_server
 from tests.live import LiveServer
 
 pytestmark = pytest.mark.integration

@@ -8,11 +8,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from planner_core.bezier import curvature
-from planner_core.curves import BezierCurve, CompositeCurve, CubicSegments, Encoding
-from planner_core.ends import EndCondition, EndConditionError
-from planner_core.grid_map import BUILTIN_MAPS, GridMap
-from planner_core.planner import (
+from planner_core.contract.schema import PlanRequest, plan_result_json, prepare_plan
+from planner_core.geometry.bezier import curvature
+from planner_core.geometry.curves import BezierCurve, CompositeCurve, CubicSegments, Encoding
+from planner_core.geometry.ends import EndCondition, EndConditionError
+from planner_core.geometry.poses import along_arc_length, quaternion_yaw, yaw_quaternion
+from planner_core.maps.grid import BUILTIN_MAPS, GridMap
+from planner_core.planning.planner import (
     PlanningError,
     PlanSettings,
     _reversal_reason,
@@ -20,8 +22,6 @@ from planner_core.planner import (
     _reversals,
     plan,
 )
-from planner_core.poses import along_arc_length, quaternion_yaw, yaw_quaternion
-from planner_core.schema import PlanRequest, plan_result_json, prepare_plan
 
 CASES = BUILTIN_MAPS["paper_fig3"].cases
 ENDS = (EndCondition(0.3, 0.02), EndCondition(-2.0, -0.01))

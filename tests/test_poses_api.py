@@ -10,7 +10,7 @@ from typing import Any
 import pytest
 from fastapi.testclient import TestClient
 
-from planner_core.poses import quaternion_yaw, yaw_quaternion
+from planner_core.geometry.poses import quaternion_yaw, yaw_quaternion
 from service.main import create_app
 from service.settings import Settings
 from tests.live import CASE_I, finish, long_plan

@@ -8,11 +8,11 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from planner_core.curves import BezierCurve, CompositeCurve, CubicSegments, Curve, Encoding
-from planner_core.grid_map import BUILTIN_MAPS, GridMap
-from planner_core.methods import METHODS, AttemptContext
-from planner_core.planner import PlanningError, PlanResult, PlanSettings, plan, replan
-from planner_core.poses import Pose
+from planner_core.geometry.curves import BezierCurve, CompositeCurve, CubicSegments, Curve, Encoding
+from planner_core.geometry.poses import Pose
+from planner_core.maps.grid import BUILTIN_MAPS, GridMap
+from planner_core.planning.methods import METHODS, AttemptContext
+from planner_core.planning.planner import PlanningError, PlanResult, PlanSettings, plan, replan
 
 CASES = BUILTIN_MAPS["paper_fig3"].cases
 QUICK = {"iterations": 60, "swarm_size": 30}

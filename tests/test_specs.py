@@ -7,10 +7,10 @@ from dataclasses import fields, replace
 
 import pytest
 
-from planner_core.cost import CostWeights
-from planner_core.planner import PlanSettings
-from planner_core.schema import KinematicsOptions
-from planner_core.suite import suite_cells
+from planner_core.contract.schema import KinematicsOptions
+from planner_core.optimize.suite import suite_cells
+from planner_core.planning.cost import CostWeights
+from planner_core.planning.planner import PlanSettings
 from service.specs import (
     BenchmarkSpec,
     PlanSpec,

@@ -7,8 +7,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from planner_core.benchmarks import FUNCTIONS
-from planner_core.suite import (
+from planner_core.optimize.benchmarks import FUNCTIONS
+from planner_core.optimize.suite import (
     downsample_curve,
     estimated_cost,
     longest_first,

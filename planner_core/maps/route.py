@@ -23,8 +23,8 @@ import numpy as np
 import tcod.path
 from numpy.typing import NDArray
 
-from planner_core.feasibility import segments_violations
-from planner_core.grid_map import GridMap
+from planner_core.maps.collision import segments_violations
+from planner_core.maps.grid import GridMap
 
 __all__ = ["NoGridPathError", "Route", "grid_path", "route", "shortcut_polyline", "spread_along"]
 

@@ -4,18 +4,18 @@ Every encoding maps a particle (the free "inner" points, 2 coordinates each) to 
 points ``[start, inner..., goal]``, and the path is linear in those: ``basis(t, order) @ Q``
 gives the position (order 0) or a derivative with respect to the global parameter
 ``t in [0, 1]``, and ``piece_matrix() @ Q`` gives the Bezier control points of each of its
-pieces (for the exact verdict and the result). The cost (:mod:`planner_core.cost`) only sees
-a :class:`SampledCurve`, so all encodings share one cost, one swarm loop and one verdict.
+pieces (for the exact verdict and the result). The cost (:mod:`planner_core.planning.cost`) only
+sees a :class:`SampledCurve`, so all encodings share one cost, one swarm loop and one verdict.
 
 * :class:`BezierCurve` is the paper's method: one Bezier curve of degree ``K - 1`` (Eqs. 1-5).
 * :class:`CubicSegments` is the paper's comparison method [26]: cubic corner pieces through
-  way points (G1 joints, see :mod:`planner_core.cubic_segments`).
-* :class:`CompositeCurve` is a clamped quintic B-spline (:mod:`planner_core.bspline`): a chain
-  of degree-5 Bezier pieces with C4 joints, so position, tangent, curvature and
+  way points (G1 joints, see :mod:`planner_core.geometry.segments`).
+* :class:`CompositeCurve` is a clamped quintic B-spline (:mod:`planner_core.geometry.bspline`): a
+  chain of degree-5 Bezier pieces with C4 joints, so position, tangent, curvature and
   ``d kappa / ds`` are continuous by construction.
 
-An encoding owns an :class:`~planner_core.ends.EndLayout`: with a start or goal heading (and
-curvature) the particle holds a scalar along the heading instead of the second (and third)
+An encoding owns an :class:`~planner_core.geometry.ends.EndLayout`: with a start or goal heading
+(and curvature) the particle holds a scalar along the heading instead of the second (and third)
 control point's coordinates, so the conditions hold by construction for every particle. A
 :class:`Curve` is a curve as plain data (method, control points, knots): what a plan returns
 and what a replan continues from (:meth:`Encoding.tail`).
@@ -31,15 +31,15 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import BSpline
 
-from planner_core.bezier import BezierBasis, bernstein, curvature, curvature_derivative
-from planner_core.bspline import (
+from planner_core.geometry.bezier import BezierBasis, bernstein, curvature, curvature_derivative
+from planner_core.geometry.bspline import (
     basis_matrix,
     bezier_piece_matrix,
     clamped_knots,
     control_parameters,
 )
-from planner_core.cubic_segments import segment_control_points
-from planner_core.ends import EndCondition, EndLayout
+from planner_core.geometry.ends import EndCondition, EndLayout
+from planner_core.geometry.segments import segment_control_points
 
 __all__ = [
     "FREE_ENDS",
@@ -134,11 +134,11 @@ class Encoding:
     """A curve family over ``K`` control points; the inner ``K - 2`` are the particle.
 
     Subclasses give the basis in the global parameter, the Bezier pieces, their parameter
-    breaks and the curvature factors of their ends (:mod:`planner_core.ends`). ``bounds``
+    breaks and the curvature factors of their ends (:mod:`planner_core.geometry.ends`). ``bounds``
     passed in is the box of every inner point, ``(2 (K - 2), 2)``; :attr:`bounds` is the
     optimiser's box for the particle, the same without end conditions, otherwise reduced
     by the layout (``floor``: the least ``a`` along a heading; ``reference``: a polygon the
-    box is centred on, see :meth:`~planner_core.ends.EndLayout.bounds`).
+    box is centred on, see :meth:`~planner_core.geometry.ends.EndLayout.bounds`).
     """
 
     method: str = ""
@@ -179,7 +179,7 @@ class Encoding:
 
     def curvature_factors(self) -> tuple[float | None, float | None]:
         """``f`` of ``kappa = f cross(Q1 - Q0, Q2 - Q1) / |Q1 - Q0|^3`` at the start and
-        the goal (None: the curve is straight there; :mod:`planner_core.ends`)."""
+        the goal (None: the curve is straight there; :mod:`planner_core.geometry.ends`)."""
         raise NotImplementedError
 
     def reach(self) -> tuple[float, float]:
@@ -346,7 +346,7 @@ class CubicSegments(Encoding):
     """Cubic corner pieces through way points (the paper's [26]); each an equal share of t.
 
     The control points are the polyline's vertices ``[start, W_1 .. W_m, goal]``; the
-    ``m + 2`` cubic pieces of :func:`~planner_core.cubic_segments.segment_control_points` are a
+    ``m + 2`` cubic pieces of :func:`~planner_core.geometry.segments.segment_control_points` are a
     linear map of them. Piece ``j`` covers ``t in [j / P, (j + 1) / P]``, so derivatives in
     ``t`` are ``P^k`` times those in the piece's own parameter. The cost samples every piece
     at ``samples`` points of its own, as the paper scores each segment.

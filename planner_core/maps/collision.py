@@ -25,8 +25,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
-from planner_core.bezier import derivative_control_points, evaluate
-from planner_core.grid_map import GridMap
+from planner_core.geometry.bezier import derivative_control_points, evaluate
+from planner_core.maps.grid import GridMap
 
 __all__ = [
     "CurveCheck",

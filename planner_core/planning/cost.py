@@ -3,8 +3,8 @@
 ``J = w1 * L + w2 * l^2 * max|kappa| + w3 * l^2 * max|dkappa/dt| + penalty``, where ``L`` is
 the arc length, ``kappa`` the curvature (Eq. 5) and ``dkappa/dt`` the curvature derivative in
 the curve parameter (``"ds"`` selects ``l^3 * max|dkappa/ds|``; ``docs/design.md``). All are
-taken at the samples of a :class:`~planner_core.curves.SampledCurve`, so one cost serves every
-curve encoding.
+taken at the samples of a :class:`~planner_core.geometry.curves.SampledCurve`, so one cost serves
+every curve encoding.
 
 Scale-free (``docs/design.md``, "The cost's normalisation"): ``l`` is the length scale. The
 terms are those of Eq. 10 for the curve measured in units of ``l`` (lengths divided by ``l``,
@@ -32,9 +32,9 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from planner_core.curves import SampledCurve
-from planner_core.feasibility import obstacle_field
-from planner_core.grid_map import GridMap
+from planner_core.geometry.curves import SampledCurve
+from planner_core.maps.collision import obstacle_field
+from planner_core.maps.grid import GridMap
 
 __all__ = ["CostBreakdown", "CostWeights", "PathCost"]
 

@@ -1,6 +1,6 @@
 """The curve methods of a plan: which encoding each attempt uses, and how its swarm is seeded.
 
-One object per method (``METHODS``), chosen by name; :func:`planner_core.planner.plan` runs
+One object per method (``METHODS``), chosen by name; :func:`planner_core.planning.planner.plan` runs
 the same attempt loop for all of them.
 
 * ``bezier`` (the paper's method): one Bezier curve of ``control_points`` points, more at
@@ -17,8 +17,8 @@ the same attempt loop for all of them.
   optimised curve collided. The swarm moves each control point within its own box.
 
 With a start or goal heading every method's encoding holds it by construction
-(:mod:`planner_core.ends`); the seeds are projected onto it (the composite curve's first leg
-is turned onto the heading, keeping its length). :meth:`CurveMethod.resume` builds the
+(:mod:`planner_core.geometry.ends`); the seeds are projected onto it (the composite curve's first
+leg is turned onto the heading, keeping its length). :meth:`CurveMethod.resume` builds the
 encoding that continues a previous curve's remaining part (``docs/design.md``, "Poses and
 replanning").
 """
@@ -33,9 +33,9 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from planner_core.bezier import bernstein, evaluate
-from planner_core.bspline import basis_matrix, clamped_knots, control_parameters
-from planner_core.curves import (
+from planner_core.geometry.bezier import bernstein, evaluate
+from planner_core.geometry.bspline import basis_matrix, clamped_knots, control_parameters
+from planner_core.geometry.curves import (
     COMPOSITE_DEGREE,
     FREE_ENDS,
     BezierCurve,
@@ -44,10 +44,10 @@ from planner_core.curves import (
     Curve,
     Encoding,
 )
-from planner_core.ends import EndCondition
-from planner_core.feasibility import CurveCheck, check_pieces, point_clearances
-from planner_core.grid_map import GridMap
-from planner_core.grid_search import Route, spread_along
+from planner_core.geometry.ends import EndCondition
+from planner_core.maps.collision import CurveCheck, check_pieces, point_clearances
+from planner_core.maps.grid import GridMap
+from planner_core.maps.route import Route, spread_along
 
 __all__ = [
     "COMPOSITE_SAMPLES_CAP",

@@ -2,13 +2,13 @@
 
 ``PlanRequest`` is what a client sends (``POST /v1/plans`` or ``pathplan plan --request``);
 :func:`prepare_plan` checks it fully against the limits and turns it into the map and the
-:class:`~planner_core.planner.PlanSettings` of a :func:`~planner_core.planner.plan` call (a
-``{"id": ...}`` map is looked up in the :class:`MapResolver` the caller passes);
-:func:`plan_result_json` turns the outcome into the ``PlanResult`` JSON, with ``null`` where a
-number is not finite (JSON has no infinity). A request that cannot be planned raises
-:class:`RequestError`, which names the field (``body.start``, ...) and says whether it is
-invalid or over a size limit; the service answers it as problem+json, the CLI with exit
-status 2.
+:class:`~planner_core.planning.planner.PlanSettings` of a
+:func:`~planner_core.planning.planner.plan` call (a ``{"id": ...}`` map is looked up in the
+:class:`MapResolver` the caller passes); :func:`plan_result_json` turns the outcome into the
+``PlanResult`` JSON, with ``null`` where a number is not finite (JSON has no infinity). A request
+that cannot be planned raises :class:`RequestError`, which names the field (``body.start``, ...) and
+says whether it is invalid or over a size limit; the service answers it as problem+json, the CLI
+with exit status 2.
 
 Start and goal are poses: ``{"x", "y"}`` with an optional ``heading`` (and ``curvature``), or
 a ROS ``geometry_msgs/Pose`` ``{"position", "orientation"}``, read as the planar pose whose
@@ -39,21 +39,21 @@ from pydantic import (
     model_validator,
 )
 
-from planner_core.cost import CostWeights
-from planner_core.curves import Curve
-from planner_core.grid_map import BUILTIN_MAPS, DEFAULT_MAX_CELLS, GridMap, MapError
-from planner_core.kinematics import wheel_profile
-from planner_core.methods import COMPOSITE_SAMPLES_CAP
+from planner_core.geometry.curves import Curve
+from planner_core.geometry.kinematics import wheel_profile
+from planner_core.geometry.poses import quaternion_yaw, yaw_quaternion
+from planner_core.maps.grid import BUILTIN_MAPS, DEFAULT_MAX_CELLS, GridMap, MapError
 from planner_core.optimize import ALGORITHMS
-from planner_core.planner import (
+from planner_core.planning.cost import CostWeights
+from planner_core.planning.methods import COMPOSITE_SAMPLES_CAP
+from planner_core.planning.planner import (
     AttemptReport,
     PlanningError,
     PlanSettings,
     check_settings,
     validate_endpoints,
 )
-from planner_core.planner import PlanResult as PlannedPath
-from planner_core.poses import quaternion_yaw, yaw_quaternion
+from planner_core.planning.planner import PlanResult as PlannedPath
 
 AlgorithmName = Literal["improved_pso", "fopso", "pso_ldiw", "pso_tvac", "sdpso", "mdpso"]
 BuiltinName = Literal["paper_fig3"]
@@ -628,7 +628,8 @@ class Limits:
 
 @dataclass(frozen=True)
 class PreparedPlan:
-    """A checked request: everything :func:`~planner_core.planner.plan` needs, and its size."""
+    """A checked request: everything :func:`~planner_core.planning.planner.plan` needs, and its
+    size."""
 
     grid: GridMap
     start: tuple[float, float]

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from planner_core.grid_map import (
+from planner_core.maps.grid import (
     BUILTIN_MAPS,
     DEFAULT_MAX_CELLS,
     GridMap,

@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import BSpline
 
-from planner_core.bezier import bernstein
+from planner_core.geometry.bezier import bernstein
 
 __all__ = ["basis_matrix", "bezier_piece_matrix", "clamped_knots", "control_parameters"]
 

@@ -2,8 +2,8 @@
 
 ``plan(grid, start, goal, settings)`` finds a grid route from start to goal (A* on the map
 inflated by the robot radius, pulled taut), then optimises a curve along it with a swarm
-optimiser minimising the scale-free cost of Eq. 10 (:mod:`planner_core.cost`). The curve is
-one of three encodings (:mod:`planner_core.methods`):
+optimiser minimising the scale-free cost of Eq. 10 (:mod:`planner_core.planning.cost`). The curve is
+one of three encodings (:mod:`planner_core.planning.methods`):
 
 * ``bezier``, the paper's method: one high-degree Bezier curve (P0 = start, Pn = goal);
 * ``composite``: a chain of quintic Bezier pieces with C4 joints (a clamped B-spline), whose
@@ -28,8 +28,8 @@ paper.
 
 Poses (``docs/design.md``, "Poses and replanning"): ``start_heading``, ``start_curvature``,
 ``goal_heading`` and ``goal_curvature`` are held by construction by every encoding
-(:mod:`planner_core.ends`); a plan that cannot meet them without a collision is infeasible and
-says where. ``warm_start`` continues a previous curve: its part from the point nearest the
+(:mod:`planner_core.geometry.ends`); a plan that cannot meet them without a collision is infeasible
+and says where. ``warm_start`` continues a previous curve: its part from the point nearest the
 start to its end, moved to the new start and goal, checked exactly and kept as it is when
 feasible, else repaired by the swarm for ``replan_iterations`` iterations; only when that
 fails is a fresh plan made.
@@ -50,8 +50,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from threadpoolctl import ThreadpoolController
 
-from planner_core.cost import CostWeights, PathCost
-from planner_core.curves import (
+from planner_core.geometry.curves import (
     BezierCurve,
     CubicSegments,
     Curve,
@@ -59,13 +58,20 @@ from planner_core.curves import (
     SampledCurve,
     joint_jumps,
 )
-from planner_core.ends import EndCondition, EndConditionError
-from planner_core.feasibility import CurveCheck, check_pieces, clearance
-from planner_core.grid_map import GridMap
-from planner_core.grid_search import NoGridPathError, Route, route
-from planner_core.methods import METHODS, Attempt, AttemptContext, CurveMethod, noisy_copies
+from planner_core.geometry.ends import EndCondition, EndConditionError
+from planner_core.geometry.poses import Pose, along_arc_length
+from planner_core.maps.collision import CurveCheck, check_pieces, clearance
+from planner_core.maps.grid import GridMap
+from planner_core.maps.route import NoGridPathError, Route, route
 from planner_core.optimize import ALGORITHMS, IterationInfo, OptimizeResult, minimize
-from planner_core.poses import Pose, along_arc_length
+from planner_core.planning.cost import CostWeights, PathCost
+from planner_core.planning.methods import (
+    METHODS,
+    Attempt,
+    AttemptContext,
+    CurveMethod,
+    noisy_copies,
+)
 
 __all__ = [
     "AttemptReport",
@@ -1193,7 +1199,7 @@ def _end_reasons(
     """Why a curve that meets its end conditions collides, for each end it collides near.
 
     A collision at ``t`` below the start's reach (above the goal's, see
-    :meth:`~planner_core.curves.Encoding.reach`) lies where the end's fixed control points
+    :meth:`~planner_core.geometry.curves.Encoding.reach`) lies where the end's fixed control points
     hold the curve; the note names the condition and how far the planning grid stays free
     along the heading from that end (``AHEAD_CELLS`` cells are looked at).
     """

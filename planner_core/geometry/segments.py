@@ -8,8 +8,9 @@ elevated quadratic corner), and the two end legs are straight. The joints are G1
 continuous) but the curvature jumps there, as in the paper's Figs. 13-16.
 
 Straight legs are written as degree-elevated cubics too, so every piece is a cubic; the
-construction is linear in the vertices, which is how :class:`planner_core.curves.CubicSegments`
-scores all pieces of all particles in one batched cost call.
+construction is linear in the vertices, which is how
+:class:`planner_core.geometry.curves.CubicSegments` scores all pieces of all particles in one
+batched cost call.
 """
 
 from __future__ import annotations

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from planner_core.bezier import bernstein
+from planner_core.geometry.bezier import bernstein
 
 __all__ = ["Pose", "along_arc_length", "quaternion_yaw", "yaw_quaternion"]
 

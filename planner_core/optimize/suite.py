@@ -16,8 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from planner_core.benchmarks import FUNCTIONS
 from planner_core.optimize import ALGORITHMS, IterationInfo, memory_per_repetition, minimize
+from planner_core.optimize.benchmarks import FUNCTIONS
 
 __all__ = [
     "PAPER_PROTOCOL",
