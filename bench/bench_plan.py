@@ -16,8 +16,8 @@ from _timing import median_seconds
 
 from planner_core.maps.grid import BUILTIN_MAPS
 from planner_core.optimize import minimize
+from planner_core.planning import PlanSettings, first_encoding, plan
 from planner_core.planning.cost import PathCost
-from planner_core.planning.planner import PlanSettings, first_encoding, plan
 
 SEARCH_SAMPLES = 256  # the single Bezier curve's search samples (planner_core.planning.methods)
 

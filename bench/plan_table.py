@@ -15,7 +15,7 @@ from dataclasses import replace
 import numpy as np
 
 from planner_core.maps.grid import BUILTIN_MAPS
-from planner_core.planning.planner import PlanSettings, plan
+from planner_core.planning import PlanSettings, plan
 
 
 def cell(values: list[float], digits: str) -> str:

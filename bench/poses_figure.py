@@ -17,7 +17,7 @@ import random
 
 from real_maps import SHARED, load, nav2_pairs
 
-from planner_core.planning.planner import PlanSettings, plan
+from planner_core.planning import PlanSettings, plan
 from planner_core.plots import plot_poses
 
 RADIUS = 0.22

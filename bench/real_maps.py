@@ -46,7 +46,7 @@ from scipy import ndimage
 from planner_core.contract.schema import plan_result_json
 from planner_core.maps.grid import GridMap
 from planner_core.maps.route import grid_path
-from planner_core.planning.planner import PlanSettings, plan
+from planner_core.planning import PlanSettings, plan
 
 SHARED = Path(__file__).resolve().parents[2] / "shared"
 REAL_MAPS = ("tb3_sandbox", "100by100_10", "100by100_15")

@@ -8,7 +8,7 @@ error (``--noise``: a lateral offset of that standard deviation in metres, drawn
 it would put the robot inside the inflated obstacles, and a heading error of
 ``--heading-noise`` radians) unless it is 0. Each step it runs
 
-* the **replan**: ``planner_core.planning.planner.replan`` continuing its current path, and
+* the **replan**: ``planner_core.replan`` continuing its current path, and
 * a **fresh plan** from the same pose (the same heading and curvature held), timed in the
   same run,
 
@@ -44,8 +44,7 @@ from scipy.spatial import cKDTree
 from planner_core.contract.schema import plan_result_json
 from planner_core.geometry.poses import Pose
 from planner_core.maps.grid import GridMap
-from planner_core.planning.methods import METHODS
-from planner_core.planning.planner import PlanResult, PlanSettings, plan, replan
+from planner_core.planning import PlanResult, PlanSettings, plan, replan
 
 
 @dataclass
@@ -75,7 +74,7 @@ def robot_pose(
     """Where the robot is after ``travel`` along ``result``'s curve, with tracking error (an
     offset that would put it inside the inflated map ``free`` is drawn again)."""
     t = float(np.interp(travel, result.s, result.t))
-    curve = METHODS[result.method].curve(result.curve)
+    curve = result.curve.encoding()
     points = result.control_points
     point, first, second = (curve.evaluate(points, [t], k)[0] for k in (0, 1, 2))
     heading = math.atan2(first[1], first[0])

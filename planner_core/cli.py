@@ -45,8 +45,8 @@ from planner_core.optimize.suite import (
     run_cell,
     suite_cells,
 )
-from planner_core.planning.planner import NoPathError, PlanningError, plan
-from planner_core.planning.planner import PlanResult as PlannedPath
+from planner_core.planning import NoPathError, PlanningError, plan
+from planner_core.planning import PlanResult as PlannedPath
 
 PRESETS = {"paper": PAPER_PROTOCOL, "quick": QUICK_PRESET}
 FEASIBLE, INFEASIBLE, BAD_INPUT = 0, 1, 2

@@ -17,7 +17,7 @@ from planner_core.maps.grid import GridMap
 from planner_core.optimize import ALGORITHMS
 from planner_core.optimize.benchmarks import FUNCTIONS
 from planner_core.optimize.suite import CellResult
-from planner_core.planning.planner import PlanResult
+from planner_core.planning import PlanResult
 
 COLOURS = ("tab:red", "tab:blue", "tab:green", "tab:orange")
 

@@ -17,7 +17,7 @@ from planner_core.contract.schema import (
 from planner_core.optimize import ALGORITHMS
 from planner_core.optimize.benchmarks import FUNCTIONS
 from planner_core.optimize.suite import PAPER_PROTOCOL, QUICK_PRESET
-from planner_core.planning.planner import first_encoding
+from planner_core.planning import first_encoding
 from service.jobs import benchmark_time_limit
 from service.maps import EncodedGrid
 from service.models import BenchmarkRequest

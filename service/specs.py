@@ -26,7 +26,7 @@ from pydantic import TypeAdapter
 
 from planner_core.contract.schema import KinematicsOptions
 from planner_core.optimize.suite import CellSpec, suite_cells
-from planner_core.planning.planner import PlanSettings
+from planner_core.planning import PlanSettings
 
 VERSION = 1
 

@@ -19,7 +19,7 @@ from typing import Any, Literal, Protocol
 from planner_core.contract.schema import plan_result_json
 from planner_core.maps.grid import BUILTIN_MAPS, GridMap
 from planner_core.optimize.suite import CellProgress, CellSpec, run_cell
-from planner_core.planning.planner import NoPathError, PlanningError, PlanProgress, plan
+from planner_core.planning import NoPathError, PlanningError, PlanProgress, plan
 from service.backend import Outcome, Task
 from service.maps import EncodedGrid, GridCache
 from service.specs import PlanSpec, SpecError

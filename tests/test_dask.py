@@ -46,7 +46,7 @@ def test_plan_on_the_cluster_matches_the_local_result(client: TestClient) -> Non
     job = finish(client, client.post("/v1/plans", json=CASE_I).headers["location"])
     assert job["status"] == "succeeded" and job["result"]["feasible"]
     from planner_core.maps.grid import BUILTIN_MAPS
-    from planner_core.planning.planner import PlanSettings, plan
+    from planner_core.planning import PlanSettings, plan
 
     local = plan(BUILTIN_MAPS["paper_fig3"].grid, (5, 5), (155, 155), PlanSettings(seed=1))
     assert job["result"]["control_points"] == local.control_points.tolist()
@@ -131,7 +131,7 @@ def test_plan_on_a_stored_map_gets_its_grid_through_the_scheduler(client: TestCl
     jobs = [finish(client, client.post("/v1/plans", json=body).headers["location"]) for _ in "ab"]
     assert [job["status"] for job in jobs] == ["succeeded", "succeeded"], jobs
     from planner_core.maps.grid import GridMap
-    from planner_core.planning.planner import PlanSettings, plan
+    from planner_core.planning import PlanSettings, plan
 
     local = plan(
         GridMap.from_blocked_cells(20, 20, 1.0, blocked),

@@ -14,14 +14,9 @@ from planner_core.geometry.curves import BezierCurve, CompositeCurve, CubicSegme
 from planner_core.geometry.ends import EndCondition, EndConditionError
 from planner_core.geometry.poses import along_arc_length, quaternion_yaw, yaw_quaternion
 from planner_core.maps.grid import BUILTIN_MAPS, GridMap
-from planner_core.planning.planner import (
-    PlanningError,
-    PlanSettings,
-    _reversal_reason,
-    _ReversalPenalty,
-    _reversals,
-    plan,
-)
+from planner_core.planning import PlanningError, PlanSettings, plan
+from planner_core.planning.result import reversal_reason
+from planner_core.planning.search import ReversalPenalty, reversals
 
 CASES = BUILTIN_MAPS["paper_fig3"].cases
 ENDS = (EndCondition(0.3, 0.02), EndCondition(-2.0, -0.01))
@@ -224,13 +219,13 @@ def test_a_curve_that_turns_back_is_penalised_and_refused() -> None:
     back = encoding.control_points(np.array([1.0, 3.0, 0.0]))  # P1 (-1, 0), P2 (3, 0)
     turn = encoding.control_points(np.array([1.0, -1.0, 3.0]))  # P2 (-1, 3): a loop
     curve = encoding.sampled(256)
-    penalty = _ReversalPenalty(curve, 29.0)(np.stack([back, turn]))
+    penalty = ReversalPenalty(curve, 29.0)(np.stack([back, turn]))
     length = np.hypot(*(curve.matrix[256:512] @ back).T) @ curve.weights
     assert penalty[0] == pytest.approx(29.0 * length) and penalty[1] == 0.0
-    cusps = _reversals(encoding, back, 1001, 0.5)
-    assert len(cusps) == 1 and 0.0 <= cusps[0] < 0.5 and not _reversals(encoding, turn, 1001, 0.5)
+    cusps = reversals(encoding, back, 1001, 0.5)
+    assert len(cusps) == 1 and 0.0 <= cusps[0] < 0.5 and not reversals(encoding, turn, 1001, 0.5)
     settings = PlanSettings(start_heading=math.pi)
-    reason = _reversal_reason(encoding, cusps, settings)
+    reason = reversal_reason(encoding, cusps, settings)
     assert "turns back on itself" in reason and "the start heading" in reason
 
 
@@ -242,7 +237,7 @@ def test_a_hook_in_a_slow_stretch_is_a_turn_on_the_spot_too() -> None:
     encoding = BezierCurve(points[0], points[-1], 3, np.zeros((6, 2)))
     tangent = encoding.evaluate(points, np.linspace(0.0, 1.0, 1001), 1)
     assert not (np.einsum("ij,ij->i", tangent[:-1], tangent[1:]) < 0).any()
-    assert _reversals(encoding, points, 1001, 0.5)
+    assert reversals(encoding, points, 1001, 0.5)
 
 
 def test_poses_every_resolution_of_arc_length_lie_on_the_curve() -> None:

@@ -11,8 +11,8 @@ import pytest
 from planner_core.geometry.curves import BezierCurve, CompositeCurve, CubicSegments, Curve, Encoding
 from planner_core.geometry.poses import Pose
 from planner_core.maps.grid import BUILTIN_MAPS, GridMap
-from planner_core.planning.methods import METHODS, AttemptContext
-from planner_core.planning.planner import PlanningError, PlanResult, PlanSettings, plan, replan
+from planner_core.planning import PlanningError, PlanResult, PlanSettings, plan, replan
+from planner_core.planning.methods import CURVE_METHODS, AttemptContext
 
 CASES = BUILTIN_MAPS["paper_fig3"].cases
 QUICK = {"iterations": 60, "swarm_size": 30}
@@ -36,7 +36,7 @@ def _curves() -> list[tuple[Encoding, np.ndarray]]:
 def test_the_tail_is_the_same_curve_from_t_on(index: int, t: float) -> None:
     encoding, points = _curves()[index]
     tail = encoding.tail(points, t)
-    follow = METHODS[tail.method].curve(tail)
+    follow = tail.encoding()
     u = np.linspace(0.0, 1.0, 41)
     np.testing.assert_allclose(
         follow.evaluate(tail.points, u, 0), encoding.evaluate(points, t + u * (1 - t), 0), atol=1e-9
@@ -51,7 +51,7 @@ def test_the_tail_at_an_existing_knot_is_exact() -> None:
     assert isinstance(encoding, CompositeCurve)
     knot = float(encoding.knots[8])
     tail = encoding.tail(points, knot)
-    follow = METHODS["composite"].curve(tail)
+    follow = tail.encoding()
     u = np.linspace(0.0, 1.0, 21)
     np.testing.assert_allclose(
         follow.evaluate(tail.points, u, 0),
@@ -83,7 +83,7 @@ def test_nearest_finds_the_parameter_of_a_point_beside_the_curve(index: int) -> 
 def _pose_on(result: PlanResult, s: float) -> tuple[Pose, float]:
     """The robot on ``result``'s curve at arc length ``s`` (heading and curvature exact)."""
     t = float(np.interp(s, result.s, result.t))
-    curve = METHODS[result.method].curve(result.curve)
+    curve = result.curve.encoding()
     points = result.control_points
     point = curve.evaluate(points, [t], 0)[0]
     first, second = (curve.evaluate(points, [t], k)[0] for k in (1, 2))
@@ -105,9 +105,9 @@ def test_the_continuation_starts_from_the_previous_curve_exactly(
         control_points=7, waypoints=5, degree_step=2, max_control_points=25, max_pieces=64,
         bounds_margin=None, warm_start=None, tolerance=1e-6, ends=settings.ends,
     )  # fmt: skip
-    previous_curve = METHODS[method].curve(previous.curve)
+    previous_curve = previous.curve.encoding()
     tail = previous_curve.tail(previous.control_points, t)
-    encoding, particle = METHODS[method].resume(context, tail)
+    encoding, particle = CURVE_METHODS[method].resume(context, tail)
     np.testing.assert_allclose(encoding.control_points(particle), tail.points, atol=1e-9)
     assert np.all(encoding.bounds[:, 0] <= particle) and np.all(particle <= encoding.bounds[:, 1])
 
@@ -126,8 +126,8 @@ def test_replan_from_a_pose_on_the_path_keeps_the_path(paper_map: GridMap, metho
     assert abs(math.remainder(result.heading[0] - pose.heading, math.tau)) < 1e-9  # type: ignore[operator]
     assert result.curvature[0] == pytest.approx(pose.curvature, rel=1e-9, abs=1e-12)
     np.testing.assert_array_equal(result.control_points[-1], goal)
-    before = METHODS[method].curve(previous.curve)
-    after = METHODS[method].curve(result.curve)
+    before = previous.curve.encoding()
+    after = result.curve.encoding()
     u = np.linspace(0.0, 1.0, 101)
     np.testing.assert_allclose(
         after.evaluate(result.control_points, u, 0),

@@ -10,7 +10,7 @@ import numpy as np
 from planner_core.contract.schema import PlanResult, json_safe, plan_result_json
 from planner_core.maps.grid import BUILTIN_MAPS
 from planner_core.optimize.suite import QUICK_PRESET, run_suite
-from planner_core.planning.planner import PlanSettings, plan
+from planner_core.planning import PlanSettings, plan
 from service.models import Suite
 from tests.live import assert_matches
 

@@ -9,8 +9,8 @@ import pytest
 
 from planner_core.contract.schema import KinematicsOptions
 from planner_core.optimize.suite import suite_cells
+from planner_core.planning import PlanSettings
 from planner_core.planning.cost import CostWeights
-from planner_core.planning.planner import PlanSettings
 from service.specs import (
     BenchmarkSpec,
     PlanSpec,

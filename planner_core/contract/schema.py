@@ -44,16 +44,17 @@ from planner_core.geometry.kinematics import wheel_profile
 from planner_core.geometry.poses import quaternion_yaw, yaw_quaternion
 from planner_core.maps.grid import BUILTIN_MAPS, DEFAULT_MAX_CELLS, GridMap, MapError
 from planner_core.optimize import ALGORITHMS
-from planner_core.planning.cost import CostWeights
-from planner_core.planning.methods import COMPOSITE_SAMPLES_CAP
-from planner_core.planning.planner import (
+from planner_core.planning import (
+    METHODS,
     AttemptReport,
     PlanningError,
     PlanSettings,
     check_settings,
+    plan_work,
     validate_endpoints,
 )
-from planner_core.planning.planner import PlanResult as PlannedPath
+from planner_core.planning import PlanResult as PlannedPath
+from planner_core.planning.cost import CostWeights
 
 AlgorithmName = Literal["improved_pso", "fopso", "pso_ldiw", "pso_tvac", "sdpso", "mdpso"]
 BuiltinName = Literal["paper_fig3"]
@@ -743,23 +744,6 @@ def plan_settings(request: PlanRequest) -> PlanSettings:
     return replace(base, **overrides)
 
 
-def plan_work(settings: PlanSettings) -> int:
-    """``swarm_size x iterations x search_samples x pieces x max_attempts``: a plan's size.
-
-    Without explicit search samples the method's largest choice counts (the composite
-    curve's cap).
-    """
-    pieces = settings.waypoints + 2 if settings.method == "cubic_segments" else 1
-    default = 256 if settings.method in ("bezier", "cubic_segments") else COMPOSITE_SAMPLES_CAP
-    return (
-        settings.swarm_size
-        * settings.iterations
-        * (settings.search_samples or default)
-        * pieces
-        * settings.max_attempts
-    )
-
-
 _FIELD_GROUPS = {
     "control_points": "curve",
     "waypoints": "curve",
@@ -804,7 +788,8 @@ def prepare_plan(
     limits = limits or Limits()
     settings = plan_settings(request)
     cap = limits.max_control_points
-    if settings.method in ("auto", "bezier") and settings.control_points > cap:
+    requested = METHODS[settings.method].control_point_count(settings)
+    if requested is not None and requested > cap:
         raise RequestError(
             f"curve.control_points {settings.control_points} is over the limit of {cap}",
             "body.curve.control_points",

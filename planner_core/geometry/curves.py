@@ -42,6 +42,7 @@ from planner_core.geometry.ends import EndCondition, EndLayout
 from planner_core.geometry.segments import segment_control_points
 
 __all__ = [
+    "ENCODINGS",
     "FREE_ENDS",
     "BezierCurve",
     "CompositeCurve",
@@ -81,6 +82,20 @@ class Curve:
     @property
     def points(self) -> FloatArray:
         return np.asarray(self.control_points, dtype=np.float64).reshape(-1, 2)
+
+    def encoding(self) -> Encoding:
+        """The curve's encoding, to evaluate it; ValueError for a curve that is not one of
+        its method's (an unknown method, too few or non-finite points, bad knots)."""
+        family = ENCODINGS.get(self.method)
+        if family is None:
+            raise ValueError(f"method must be one of {sorted(ENCODINGS)}, got {self.method!r}")
+        points = self.points
+        if len(points) < family.fewest or not np.all(np.isfinite(points)):
+            raise ValueError(
+                f"needs at least {family.fewest} finite control points for {self.method}, "
+                f"got {len(points)}"
+            )
+        return family.of_curve(self)
 
 
 @dataclass(frozen=True)
@@ -142,6 +157,10 @@ class Encoding:
     """
 
     method: str = ""
+    fewest: int = 3
+    """The fewest control points of a curve of this family."""
+    knots: FloatArray | None = None
+    """The knot vector (the composite curve's; None for the others)."""
 
     def __init__(
         self,
@@ -166,6 +185,12 @@ class Encoding:
                 reference = self.control_points(self.positions(reference))
             self.bounds = self.layout.bounds(self.point_bounds, floor, reference)
         self._sampled: dict[int, SampledCurve] = {}
+
+    @classmethod
+    def of_curve(cls, curve: Curve) -> Encoding:
+        """The encoding that evaluates ``curve`` (its ends fixed, no search box)."""
+        points = curve.points
+        return cls(points[0], points[-1], len(points) - 2, _no_bounds(points))
 
     @property
     def dimension(self) -> int:
@@ -238,6 +263,14 @@ class Encoding:
     def pieces(self, control_points: ArrayLike) -> FloatArray:
         """``(P, n + 1, 2)`` Bezier pieces of one curve."""
         return np.asarray(self.piece_matrix() @ np.asarray(control_points, dtype=np.float64))
+
+    def segments(self, control_points: ArrayLike) -> FloatArray | None:
+        """The pieces a result reports (its ``segments``; None for a single Bezier curve)."""
+        return self.pieces(control_points)
+
+    def profile_samples(self, samples: int) -> int:
+        """The ``samples`` argument of :meth:`profile` for about ``samples`` in all."""
+        return samples
 
     def evaluate(self, control_points: FloatArray, t: ArrayLike, order: int) -> FloatArray:
         """``d^order P / dt^order`` of one curve at ``t``: ``(len(t), 2)``."""
@@ -337,6 +370,9 @@ class BezierCurve(Encoding):
     def piece_matrix(self) -> FloatArray:
         return np.eye(self.count)[None]
 
+    def segments(self, control_points: ArrayLike) -> FloatArray | None:
+        return None
+
     @property
     def breaks(self) -> FloatArray:
         return np.array([0.0, 1.0])
@@ -353,6 +389,7 @@ class CubicSegments(Encoding):
     """
 
     method = "cubic_segments"
+    fewest = 2
 
     @cached_property
     def _pieces(self) -> FloatArray:
@@ -396,6 +433,10 @@ class CubicSegments(Encoding):
         cubic = bezier_basis(3, local, order)
         return np.asarray(np.einsum("mi,mik->mk", cubic, self._pieces[piece])) * count**order
 
+    def profile_samples(self, samples: int) -> int:
+        """Samples per piece (every piece is sampled on its own)."""
+        return max(2, math.ceil(samples / self.piece_count))
+
     def sample_parameters(self, samples: int) -> tuple[FloatArray, FloatArray]:
         count = self.piece_count
         local = np.linspace(0.0, 1.0, samples)
@@ -424,6 +465,8 @@ class CompositeCurve(Encoding):
     """
 
     method = "composite"
+    fewest = COMPOSITE_DEGREE + 1
+    knots: FloatArray
 
     def __init__(
         self,
@@ -438,9 +481,19 @@ class CompositeCurve(Encoding):
         reference: FloatArray | None = None,
     ) -> None:
         self.knots = np.asarray(knots, dtype=np.float64)
-        if self.knots.size != int(inner) + 2 + COMPOSITE_DEGREE + 1:
-            raise ValueError("knot vector does not match the control points")
+        if not _clamped(self.knots, int(inner) + 2):
+            p, count = COMPOSITE_DEGREE, int(inner) + 2
+            raise ValueError(
+                f"a composite curve of {count} control points needs its clamped knot vector "
+                f"of {count + p + 1} knots ({p + 1} zeros, increasing inner knots, {p + 1} ones)"
+            )
         super().__init__(start, goal, inner, bounds, ends, floor=floor, reference=reference)
+
+    @classmethod
+    def of_curve(cls, curve: Curve) -> Encoding:
+        points = curve.points
+        knots = [] if curve.knots is None else curve.knots
+        return cls(points[0], points[-1], len(points) - 2, _no_bounds(points), knots)
 
     @classmethod
     def through(cls, polygon: FloatArray, bounds: FloatArray) -> CompositeCurve:
@@ -503,6 +556,30 @@ class CompositeCurve(Encoding):
     @property
     def breaks(self) -> FloatArray:
         return np.unique(self.knots)
+
+
+ENCODINGS: dict[str, type[Encoding]] = {
+    family.method: family for family in (BezierCurve, CubicSegments, CompositeCurve)
+}
+
+
+def _no_bounds(points: FloatArray) -> FloatArray:
+    """A zero box for an encoding that only evaluates a given curve."""
+    return np.zeros((2 * (len(points) - 2), 2))
+
+
+def _clamped(knots: FloatArray, count: int) -> bool:
+    """Whether ``knots`` clamp a degree-5 spline of ``count`` control points: ``p + 1`` zeros,
+    strictly increasing inner knots, ``p + 1`` ones, all finite."""
+    p = COMPOSITE_DEGREE
+    return (
+        knots.size == count + p + 1
+        and bool(np.all(np.isfinite(knots)))
+        and bool(np.all(np.diff(knots) >= 0))
+        and bool(np.all(knots[: p + 1] == 0.0))
+        and bool(np.all(knots[-(p + 1) :] == 1.0))
+        and bool(np.all(np.diff(knots[p:-p]) > 0))
+    )
 
 
 def joint_jumps(pieces: ArrayLike) -> tuple[FloatArray, FloatArray]:

@@ -4,19 +4,10 @@ and optimize."""
 
 from planner_core.planning.cost import CostWeights, PathCost
 from planner_core.planning.methods import METHODS
-from planner_core.planning.planner import (
-    AttemptReport,
-    NoPathError,
-    PlanningError,
-    PlanProgress,
-    PlanResult,
-    PlanSettings,
-    check_settings,
-    first_encoding,
-    plan,
-    replan,
-    validate_endpoints,
-)
+from planner_core.planning.planner import PlanProgress, first_encoding, plan, replan
+from planner_core.planning.result import AttemptReport, PlanResult
+from planner_core.planning.settings import NoPathError, PlanningError, PlanSettings
+from planner_core.planning.validation import check_settings, plan_work, validate_endpoints
 
 __all__ = [
     "METHODS",
@@ -31,6 +22,7 @@ __all__ = [
     "check_settings",
     "first_encoding",
     "plan",
+    "plan_work",
     "replan",
     "validate_endpoints",
 ]

@@ -1,0 +1,46 @@
+"""``auto``, the default: the paper's single Bezier curve where the route lets one curve
+follow it, the composite curve otherwise or when the single curve stays infeasible."""
+
+from __future__ import annotations
+
+from planner_core.maps.route import Route
+from planner_core.planning.methods.base import CurveMethod
+from planner_core.planning.settings import PlanSettings
+
+__all__ = ["AutoMethod"]
+
+AUTO_BEZIER_ATTEMPTS = 2
+
+
+class AutoMethod:
+    """Tries ``single`` first (at most ``AUTO_BEZIER_ATTEMPTS`` attempts) when the taut route
+    turns no more often than the curve has control points, and ``composite`` otherwise or
+    when the single curve stays infeasible; the result's ``method`` says which was used."""
+
+    name = "auto"
+    follows_route = True
+
+    def __init__(self, single: CurveMethod, composite: CurveMethod) -> None:
+        self.single = single
+        self.composite = composite
+
+    def curve_methods(self) -> tuple[CurveMethod, ...]:
+        return (self.single, self.composite)
+
+    def check(self, settings: PlanSettings) -> None:
+        """Whatever either curve method cannot meet."""
+        for method in self.curve_methods():
+            method.check(settings)
+
+    def schedule(self, settings: PlanSettings, route: Route) -> list[tuple[CurveMethod, int]]:
+        composite = (self.composite, settings.max_attempts)
+        turns = len(route.polyline) - 2
+        if turns <= settings.control_points:
+            return [(self.single, min(AUTO_BEZIER_ATTEMPTS, settings.max_attempts)), composite]
+        return [composite]
+
+    def search_size(self, settings: PlanSettings) -> int:
+        return max(method.search_size(settings) for method in self.curve_methods())
+
+    def control_point_count(self, settings: PlanSettings) -> int | None:
+        return self.single.control_point_count(settings)

@@ -1,0 +1,66 @@
+"""``bezier``, the paper's method: one high-degree Bezier curve (P0 = start, Pn = goal) of
+``control_points`` points, more at each restart (``degree_step``); half of the swarm is
+seeded along the grid route, fitted by least squares."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from planner_core.geometry.bezier import bernstein
+from planner_core.geometry.curves import BezierCurve, Curve, Encoding
+from planner_core.planning.methods.base import AttemptContext, fixed_scalars, moved
+from planner_core.planning.methods.waypoint import WAYPOINT_SEARCH_SAMPLES, WayPointMethod
+from planner_core.planning.search import Attempt
+from planner_core.planning.settings import PlanningError, PlanSettings
+
+__all__ = ["BezierMethod"]
+
+FloatArray = NDArray[np.float64]
+
+
+def _fit_inner_points(
+    target: FloatArray, t: FloatArray, start: FloatArray, goal: FloatArray, count: int
+) -> FloatArray:
+    """Least-squares inner control points (``count`` of them) of a Bezier curve through
+    ``target`` (``target[i]`` wanted at ``t[i]``; the ends fixed)."""
+    basis = bernstein(count + 1, t)
+    rhs = target - np.outer(basis[:, 0], start) - np.outer(basis[:, -1], goal)
+    inner, *_ = np.linalg.lstsq(basis[:, 1:-1], rhs, rcond=None)
+    return np.asarray(inner, dtype=np.float64)
+
+
+class BezierMethod(WayPointMethod):
+    """The paper's single high-degree Bezier curve, with more control points at each restart."""
+
+    name = "bezier"
+    encoding_type = BezierCurve
+
+    def check(self, settings: PlanSettings) -> None:
+        """The curve needs an inner control point for each scalar the end conditions fix."""
+        fixed = fixed_scalars(settings.ends)
+        if settings.control_points - 2 < fixed:
+            raise PlanningError(
+                f"control_points must be at least {fixed + 2} for the end conditions, which fix "
+                f"{fixed} inner control points; got {settings.control_points}",
+                "control_points",
+            )
+
+    def search_size(self, settings: PlanSettings) -> int:
+        return settings.search_samples or WAYPOINT_SEARCH_SAMPLES
+
+    def control_point_count(self, settings: PlanSettings) -> int | None:
+        return settings.control_points
+
+    def encoding(self, context: AttemptContext, attempt: int, previous: Attempt | None) -> Encoding:
+        points = context.control_points + attempt * context.degree_step
+        return self._encoding(context, min(points, context.max_control_points) - 2)
+
+    def _inner_guess(self, encoding: Encoding, target: FloatArray, t: FloatArray) -> FloatArray:
+        return _fit_inner_points(target, t, encoding.start, encoding.goal, encoding.inner)
+
+    def resume(self, context: AttemptContext, tail: Curve) -> tuple[Encoding, FloatArray]:
+        """The tail is a Bezier curve of the same degree: its ends moved to the new ones."""
+        points = moved(tail.points, context)
+        encoding = self._encoding(context, len(points) - 2, reference=points)
+        return encoding, encoding.positions(points)
