@@ -42,6 +42,7 @@ from pathlib import Path
 
 import numpy as np
 from scipy import ndimage
+from synthetic_maps import make_maps
 
 from planner_core.contract.schema import plan_result_json
 from planner_core.maps.grid import GridMap
@@ -67,12 +68,14 @@ def load(yaml: Path) -> GridMap:
     return GridMap.from_map_server(text, (yaml.parent / image).read_bytes())
 
 
-def nav2_pairs(grid: GridMap, count: int, radius: float, rng: random.Random) -> list[tuple]:
-    """Start/goal pairs drawn the way Nav2's planner benchmark does (module docstring)."""
+def nav2_pairs(
+    grid: GridMap, count: int, radius: float, rng: random.Random, buffer: int = 100
+) -> list[tuple]:
+    """Start/goal pairs drawn the way Nav2's planner benchmark does (module docstring);
+    ``buffer`` cells from the border (Nav2's ``side_buffer``)."""
     size = grid.cell_size
     distance = ndimage.distance_transform_edt(~grid.blocked) * size
     candidate = distance > radius + math.log(252 / 210) / 3.0
-    buffer = 100
     candidate[:buffer], candidate[-buffer:] = False, False
     candidate[:, :buffer], candidate[:, -buffer:] = False, False
     cells = np.flatnonzero(candidate.reshape(-1))
@@ -138,8 +141,10 @@ def check(yaml: Path, result_json: Path, radius: float) -> dict:
 
 
 def summarise(rows: list[dict]) -> dict:
-    times = sorted(r["time"] for r in rows)
-    cpu = sorted(r["cpu"] for r in rows)
+    warm = [r for r in rows if not r["cold"]] or rows
+    times = sorted(r["time"] for r in warm)
+    cpu = sorted(r["cpu"] for r in warm)
+    cold = [r["time"] for r in rows if r["cold"]]
     true = sum(r["claims"] and r["ok"] for r in rows)
     false = sum(r["claims"] and not r["ok"] for r in rows)
     feasible = [r for r in rows if r["claims"] and r["ok"]] or rows
@@ -154,6 +159,8 @@ def summarise(rows: list[dict]) -> dict:
         "median_s": statistics.median(times),
         "p95_s": times[min(len(times) - 1, math.ceil(0.95 * len(times)) - 1)],
         "median_cpu": statistics.median(cpu),
+        "cold_s": statistics.median(cold) if cold else math.nan,
+        "clearance": median("clearance"),
         "length_ratio": median("ratio"),
         "kappa": median("kappa"),
         "dkappa_ds": median("dkappa_ds"),
@@ -169,6 +176,10 @@ def main() -> None:
     parser.add_argument("--pairs", type=int, default=20)
     parser.add_argument("--random-maps", type=int, default=50)
     parser.add_argument("--random-pairs", type=int, default=2)
+    parser.add_argument(
+        "--synthetic", type=int, default=0, help="maps per family of bench/synthetic_maps.py"
+    )
+    parser.add_argument("--synthetic-pairs", type=int, default=5)
     parser.add_argument("--methods", default="auto,bezier,composite")
     parser.add_argument("--radius", type=float, default=0.22)
     parser.add_argument("--seed", type=int, default=1, help="planner seed of every plan")
@@ -183,6 +194,11 @@ def main() -> None:
         grids[yaml] = load(yaml)
         drawn = nav2_pairs(grids[yaml], args.pairs, args.radius, rng)
         sets[name] = [Pair(name, yaml, a, b, args.radius) for a, b in drawn]
+    for name, (yaml, grid) in make_maps(folder, args.synthetic).items() if args.synthetic else ():
+        grids[yaml] = grid
+        family = f"synthetic {name.rsplit('_', 1)[0]}"
+        drawn = nav2_pairs(grid, args.synthetic_pairs, args.radius, rng, buffer=10)
+        sets.setdefault(family, []).extend(Pair(name, yaml, a, b, args.radius) for a, b in drawn)
     if args.random_maps:
         sets["random 16x16"] = random_maps(args.random_maps, args.random_pairs, rng, folder)
         for pair in sets["random 16x16"]:
@@ -198,6 +214,7 @@ def main() -> None:
     rows: list[dict] = []
     pool = ThreadPoolExecutor(max_workers=2)
     pending: list[tuple[dict, Pair, Path]] = []
+    planned: set[Path] = set()  # maps planned on once: their fields are built
     for set_name, pairs in sets.items():
         for method in methods:
             for index, pair in enumerate(pairs):
@@ -222,9 +239,11 @@ def main() -> None:
                     "start": pair.start,
                     "goal": pair.goal,
                     "claims": result.feasible,
+                    "cold": pair.yaml not in planned,
                     "time": elapsed,
                     "cpu": cpu,
                     "ratio": result.cost["length"] / shortest[(pair.name, pair.start, pair.goal)],
+                    "clearance": result.min_clearance,
                     "kappa": result.max_curvature,
                     "dkappa_ds": float(np.nanmax(np.abs(result.curvature_derivative_ds))),
                     "jump_kappa": 0.0
@@ -237,6 +256,7 @@ def main() -> None:
                     "message": result.message,
                 }
                 rows.append(row)
+                planned.add(pair.yaml)
                 pending.append((row, pair, path))
     # The checks run after every plan, so their CPU does not slow the plans being timed.
     futures = [
@@ -249,10 +269,10 @@ def main() -> None:
     print(f"seed {args.seed}, robot radius {args.radius} m on the real maps, 0 on the random ones")
     print(
         "| map set | method | truly feasible | false claims | median plan | p95 plan "
-        "| median CPU | length / shortest grid path | max abs kappa | max abs dkappa/ds "
-        "| max joint jump kappa, dkappa/ds | composite used |"
+        "| median CPU | first plan | length / shortest grid path | clearance | max abs kappa "
+        "| max abs dkappa/ds | max joint jump kappa, dkappa/ds | composite used |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for set_name in sets:
         for method in methods:
             s = summarise(
@@ -262,8 +282,9 @@ def main() -> None:
             print(
                 f"| {set_name} | {method} | {s['true']}/{s['n']} = {share:.0f} % "
                 f"| {s['false']} | {s['median_s']:.3f} s | {s['p95_s']:.3f} s "
-                f"| {s['median_cpu']:.3f} s "
-                f"| {s['length_ratio']:.3f} | {s['kappa']:.3g} | {s['dkappa_ds']:.3g} "
+                f"| {s['median_cpu']:.3f} s | {s['cold_s']:.3f} s "
+                f"| {s['length_ratio']:.3f} | {s['clearance']:.3f} "
+                f"| {s['kappa']:.3g} | {s['dkappa_ds']:.3g} "
                 f"| {s['jump_kappa']:.1e}, {s['jump_dkappa']:.1e} | {s['composite']}/{s['n']} |"
             )
     if args.json:

@@ -87,19 +87,27 @@ def test_taut_polyline_is_clear_and_shorter() -> None:
     assert taut_length <= _length(grid, cells) + 1e-9
 
 
+def _samples(polyline: np.ndarray) -> np.ndarray:
+    return np.concatenate([np.linspace(a, b, 50) for a, b in zip(polyline[:-1], polyline[1:])])
+
+
+def _taut_shortest(grid: GridMap, start: np.ndarray, goal: np.ndarray) -> float:
+    cells = grid_path(grid, int(grid.cell_of(*start)), int(grid.cell_of(*goal)))
+    rows, cols = np.divmod(np.asarray(cells), grid.width)
+    centres = np.stack([cols + 0.5, rows + 0.5], axis=-1)
+    centres[0], centres[-1] = start, goal
+    return float(np.linalg.norm(np.diff(shortcut_polyline(grid, centres), axis=0), axis=1).sum())
+
+
 def test_route_keeps_its_margin_where_the_map_leaves_room() -> None:
     blocked = np.zeros((40, 40), dtype=bool)
     blocked[10:30, 18:22] = True  # a pillar between start and goal
     grid = GridMap(blocked, 1.0)
     found = route(grid, np.array([5.5, 20.5]), np.array([35.5, 20.5]), margin=3.0)
-    assert not found.in_band.any()
-    samples = np.concatenate(
-        [
-            np.linspace(a, b, 50)
-            for a, b in zip(found.polyline[:-1], found.polyline[1:], strict=True)
-        ]
-    )
-    assert point_clearances(grid, samples).min() >= 3.0 - 1e-9
+    # the proximity cost keeps the cell path beyond the margin here, and shortcuts keep it
+    # within a quarter cell
+    assert found.clearance.min() >= 3.0
+    assert point_clearances(grid, _samples(found.polyline)).min() >= 3.0 - 0.25
     assert found.cells[0] == grid.cell_of(5.5, 20.5) and found.grid_length > 30
 
 
@@ -109,5 +117,34 @@ def test_route_comes_close_only_where_it_must() -> None:
     blocked[14:16, 14:16] = False  # a gap 2 cells wide
     grid = GridMap(blocked, 1.0)
     found = route(grid, np.array([15.0, 3.5]), np.array([15.0, 26.5]), margin=3.0)
-    assert found.in_band.any() and not found.in_band.all()
-    assert not segment_violations(grid, found.polyline)[0].any()
+    assert not segment_violations(grid, found.polyline, shrink=-1e-4)[0].any()
+    close = found.cell_points[found.clearance < 3.0]
+    assert close.size and np.abs(close[:, 1] - 15.0).max() <= 4.0  # only at the gap
+
+
+def test_route_takes_a_narrow_corridor_rather_than_a_long_way_round() -> None:
+    """A corridor 3 cells wide and 20 long through a wall, or round the wall's end, 60 %
+    longer: a flat cost of 4 for every cell within the margin (3 cells) went round."""
+    blocked = np.zeros((60, 80), dtype=bool)
+    blocked[:50, 30:50] = True
+    blocked[20:23, 30:50] = False
+    grid = GridMap(blocked, 1.0)
+    start, goal = np.array([10.5, 21.5]), np.array([70.5, 21.5])
+    found = route(grid, start, goal, margin=3.0)
+    length = np.linalg.norm(np.diff(found.polyline, axis=0), axis=1).sum()
+    assert length <= 1.05 * _taut_shortest(grid, start, goal)
+    assert found.cell_points[:, 1].max() < 25  # not round the end of the wall
+
+
+def test_route_keeps_clear_of_a_corner_the_shortest_path_hugs() -> None:
+    blocked = np.ones((50, 50), dtype=bool)
+    blocked[5:17, 5:45] = False  # an L-shaped corridor 12 cells wide
+    blocked[5:45, 33:45] = False
+    grid = GridMap(blocked, 1.0)
+    start, goal = np.array([8.5, 11.5]), np.array([39.5, 41.5])
+    found = route(grid, start, goal, margin=3.0)
+    samples = _samples(found.polyline)
+    assert point_clearances(grid, samples).min() >= 3.0 - 0.25
+    assert not segment_violations(grid, found.polyline, shrink=-1e-4)[0].any()
+    length = np.linalg.norm(np.diff(found.polyline, axis=0), axis=1).sum()
+    assert length <= 1.15 * _taut_shortest(grid, start, goal)

@@ -3,38 +3,66 @@
 The cell path is an A* search (python-tcod's compiled pathfinder) on the planning grid, where
 a diagonal move is allowed only when both cells beside it are free, so the path never squeezes
 between two blocked cells that touch at a corner. Routes use a weighted heuristic
-(``GREEDY = 1.2``): at most 20 % longer than the shortest cell path (about 1-2 % on Nav2's
+(``GREEDY = 1.2``): at most 20 % longer than the cheapest cell path (about 1-2 % on Nav2's
 benchmark fields, and the taut polyline closes most of that) for a tenth of the expanded
-cells. Cells within ``margin`` of an obstacle cost ``BAND_COST`` times more to enter, so the
-path keeps that margin wherever the map leaves room and comes closer only where it must (a
-narrow door, a start next to a wall). The search runs in a window around start and goal that
-grows until the path no longer touches its edge.
+cells. The search runs in a window around start and goal that grows until the path no longer
+touches its edge.
 
-:func:`route` then pulls the path taut (string pulling): the parts outside the margin band are
-pulled on the grid inflated by the margin, so the taut polyline keeps the margin there; the
-parts inside the band are pulled on the planning grid itself.
+The cost of entering a cell grows with its proximity to obstacles, as in Nav2's cost-aware
+planners (its inflation layer's cost ``252 exp(-cost_scaling_factor (d - r))``, which Smac
+Planner 2D adds to a step's length times ``cost_travel_multiplier``): a step costs its length
+times ``1 + PROXIMITY_COST exp(-c / (DECAY margin))``, ``c`` the distance from the cell's
+centre to the nearest blocked square of the planning grid (already inflated by the robot
+radius). Next to an obstacle a step costs 3 times its length, one margin away 1.5 times, two
+margins away 1.14 times: the path keeps away from obstacles where the room allows, and a
+corridor costs at most three times its length, so the route goes round it only when the way
+round is shorter than that. (A flat factor of 4 for every cell within the margin made routes
+go round corridors whenever the way round was less than four times as long, and left them
+indifferent to clearance beyond the margin.)
+
+:func:`route` then pulls the path taut (string pulling by visibility splitting): a shortcut
+never meets a blocked cell, and all along it (every half cell) keeps within
+``TOLERANCE_CELLS`` the clearance the cell path had near the place it replaces (the least
+within ``NEARBY_CELLS`` cells, capped at the margin), so the taut polyline keeps the
+clearance the search chose.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 import tcod.path
 from numpy.typing import NDArray
+from scipy import ndimage
 
-from planner_core.maps.collision import segments_violations
 from planner_core.maps.grid import GridMap
 
-__all__ = ["NoGridPathError", "Route", "grid_path", "route", "shortcut_polyline", "spread_along"]
+__all__ = [
+    "PROXIMITY_COST",
+    "NoGridPathError",
+    "Route",
+    "RouteField",
+    "grid_path",
+    "route",
+    "route_field",
+    "shortcut_polyline",
+    "spread_along",
+]
 
 FloatArray = NDArray[np.float64]
 
-BAND_COST = 4
+PROXIMITY_COST = 2.0
+DECAY = 0.75
 GREEDY = 1.2
-_CARDINAL, _DIAGONAL = 1000, 1414
-_WINDOW_PAD = 64
 TOUCH_GAP = 1e-3
+TILE = 64
+_UNIT = 10  # the integer cost of a free step far from obstacles
+_CARDINAL, _DIAGONAL = 169, 239  # 239 / 169 = sqrt(2) to 1e-5
+_WINDOW_PAD = 64
+TOLERANCE_CELLS = 0.25
+NEARBY_CELLS = 4
 
 
 class NoGridPathError(ValueError):
@@ -46,14 +74,16 @@ class Route:
     """A grid route: the cell path and its taut polyline (map units).
 
     ``cells`` are Eq. 9 cell numbers, ``cell_points`` their centres (the first and last
-    replaced by the start and the goal); ``in_band[i]`` says whether polyline vertex ``i``
-    came from a stretch of the path closer than ``margin`` to an obstacle of the planning grid.
+    replaced by the start and the goal), ``clearance[i]`` the distance from cell ``i``'s centre
+    to the nearest blocked square of the planning grid (capped at the field's reach);
+    ``polyline`` keeps the vertices ``kept`` of ``cell_points``.
     """
 
     cells: list[int]
     cell_points: FloatArray
     polyline: FloatArray
-    in_band: NDArray[np.bool_]
+    clearance: FloatArray
+    kept: NDArray[np.int64]
     margin: float
 
     @property
@@ -62,20 +92,80 @@ class Route:
         return float(np.linalg.norm(np.diff(self.cell_points, axis=0), axis=1).sum())
 
 
-def _step_costs(free: NDArray[np.bool_], band: NDArray[np.bool_]) -> NDArray[np.int8]:
-    """Cost of entering each cell: 0 blocked, 1 free, BAND_COST near an obstacle."""
-    cost = free.astype(np.int8)
-    cost[free & band] = BAND_COST
-    return cost
+def route_field(grid: GridMap, margin: float) -> RouteField:
+    """The :class:`RouteField` of a planning grid for a margin, built once per map and margin."""
+    return grid.derived(("route_field", float(margin)), lambda: RouteField(grid, margin))
+
+
+class RouteField:
+    """Per cell of a planning grid: its clearance and the cost of entering it, built lazily.
+
+    ``clearance`` is the distance from a cell's centre to the nearest blocked square, about
+    (the Euclidean distance transform of the cell centres less half a cell), capped at
+    ``reach``; blocked cells and the ring of cells around the map hold -inf. ``cost`` is the
+    A* step cost ``round(_UNIT (1 + PROXIMITY_COST exp(-clearance / (DECAY margin))))`` (0
+    where blocked; 1 everywhere with no margin); ``reach`` is where that has fallen to
+    ``_UNIT``, and two cells more (it is above the margin). Both are filled ``TILE`` x ``TILE`` cells at a time, from the distance transform
+    of the tile grown by the reach, when a search window first covers them: a route touches
+    a fraction of a big map, and a whole 2000 x 2000 map would cost 0.4 s at once.
+    """
+
+    def __init__(self, grid: GridMap, margin: float) -> None:
+        self.grid = grid
+        self.margin = float(margin)
+        size = grid.cell_size
+        if self.margin > 0:
+            self.reach = DECAY * self.margin * math.log(2 * _UNIT * PROXIMITY_COST) + 2 * size
+        else:
+            self.reach = 2.0 * size
+        self._grow = math.ceil(self.reach / size) + 1
+        height, width = grid.blocked.shape
+        self.clearance = np.full((height + 2, width + 2), -np.inf, dtype=np.float32)
+        self.cost = np.zeros((height, width), dtype=np.int8)
+        self._built = np.zeros((-(-height // TILE), -(-width // TILE)), dtype=bool)
+
+    def window(self, r0: int, r1: int, c0: int, c1: int) -> NDArray[np.int8]:
+        """The cost of rows ``r0:r1`` and columns ``c0:c1`` (built where still missing)."""
+        tiles = self._built[r0 // TILE : -(-r1 // TILE), c0 // TILE : -(-c1 // TILE)]
+        for tile_row, tile_col in np.argwhere(~tiles):
+            self._build(int(tile_row) + r0 // TILE, int(tile_col) + c0 // TILE)
+        return self.cost[r0:r1, c0:c1]
+
+    def _build(self, tile_row: int, tile_col: int) -> None:
+        blocked = self.grid.blocked
+        height, width = blocked.shape
+        r0, c0 = tile_row * TILE, tile_col * TILE
+        r1, c1 = min(r0 + TILE, height), min(c0 + TILE, width)
+        w0, v0 = max(r0 - self._grow, 0), max(c0 - self._grow, 0)
+        around = blocked[w0 : min(r1 + self._grow, height), v0 : min(c1 + self._grow, width)]
+        size = self.grid.cell_size
+        if around.any():
+            distance = ndimage.distance_transform_edt(~around)[r0 - w0 : r1 - w0, c0 - v0 : c1 - v0]
+            clearance = np.minimum((distance - 0.5) * size, self.reach)
+        else:
+            clearance = np.full((r1 - r0, c1 - c0), self.reach)
+        free = ~blocked[r0:r1, c0:c1]
+        self.clearance[r0 + 1 : r1 + 1, c0 + 1 : c1 + 1] = np.where(free, clearance, -np.inf)
+        if self.margin > 0:
+            extra = np.rint(_UNIT * PROXIMITY_COST * np.exp(-clearance / (DECAY * self.margin)))
+            self.cost[r0:r1, c0:c1] = np.where(free, _UNIT + extra, 0)
+        else:
+            self.cost[r0:r1, c0:c1] = free
+        self._built[tile_row, tile_col] = True
 
 
 def _search(
-    cost: NDArray[np.int8], start: tuple[int, int], goal: tuple[int, int], greedy: float
-) -> FloatArray:
+    cost: NDArray[np.int8],
+    start: tuple[int, int],
+    goal: tuple[int, int],
+    greedy: float,
+    unit: int,
+) -> NDArray[np.int64]:
     """A* on one cost window; ``(k, 2)`` (row, col) cells from start to goal, empty if none.
 
-    The heuristic is the octile distance times ``greedy``: 1 is exact A*; above 1 the path
-    is at most ``greedy`` times the shortest and far fewer cells are expanded.
+    The heuristic is the octile distance times ``greedy`` times the cheapest step ``unit``:
+    1 is exact A*; above 1 the path costs at most ``greedy`` times the cheapest and far fewer
+    cells are expanded.
     """
     height, width = cost.shape
     free = cost > 0
@@ -88,33 +178,37 @@ def _search(
         for dx in (-1, 1):
             beside = padded[1 + dy : height + 1 + dy, 1:-1] & padded[1:-1, 1 + dx : width + 1 + dx]
             graph.add_edge((dy, dx), _DIAGONAL, cost=cost, condition=beside.view(np.int8))
-    graph.set_heuristic(cardinal=round(greedy * _CARDINAL), diagonal=round(greedy * _DIAGONAL))
+    graph.set_heuristic(
+        cardinal=round(greedy * unit * _CARDINAL), diagonal=round(greedy * unit * _DIAGONAL)
+    )
     finder = tcod.path.Pathfinder(graph)
     finder.add_root(start)
     path = np.asarray(finder.path_to(goal), dtype=np.int64)
     if path.size == 0 or tuple(path[0]) != start or tuple(path[-1]) != goal:
-        return np.empty((0, 2), dtype=np.int64)  # type: ignore[return-value]
-    return path  # type: ignore[return-value]
+        return np.empty((0, 2), dtype=np.int64)
+    return path
 
 
 def grid_path(
     grid: GridMap,
     start_cell: int,
     goal_cell: int,
-    band: NDArray[np.bool_] | None = None,
+    margin: float = 0.0,
     greedy: float = 1.0,
 ) -> list[int]:
     """Cell numbers of an 8-connected free path from ``start_cell`` to ``goal_cell``.
 
-    The shortest one with ``greedy = 1``; at most ``greedy`` times longer otherwise. ``band``
-    marks free cells that cost ``BAND_COST`` to enter (None: every free cell costs 1).
+    With ``margin = 0`` every free cell costs the same: the shortest path with ``greedy = 1``,
+    at most ``greedy`` times longer otherwise. With a margin, the cheapest by the proximity
+    cost of the module docstring (at most ``greedy`` times the cheapest).
     """
     width, height = grid.width, grid.height
     start = divmod(int(start_cell), width)
     goal = divmod(int(goal_cell), width)
     if grid.blocked[start] or grid.blocked[goal]:
         raise NoGridPathError("start or goal cell is blocked")
-    cost = _step_costs(~grid.blocked, np.zeros_like(grid.blocked) if band is None else band)
+    field = route_field(grid, margin)
+    unit = _UNIT if margin > 0 else 1
     rows = sorted((start[0], goal[0]))
     cols = sorted((start[1], goal[1]))
     pad = max(_WINDOW_PAD, (rows[1] - rows[0] + cols[1] - cols[0]) // 4)
@@ -123,7 +217,7 @@ def grid_path(
         c0, c1 = max(0, cols[0] - pad), min(width, cols[1] + pad + 1)
         whole = r0 == 0 and c0 == 0 and r1 == height and c1 == width
         local_start, local_goal = (start[0] - r0, start[1] - c0), (goal[0] - r0, goal[1] - c0)
-        path = _search(cost[r0:r1, c0:c1], local_start, local_goal, greedy)
+        path = _search(field.window(r0, r1, c0, c1), local_start, local_goal, greedy, unit)
         touches = path.size and (
             (r0 > 0 and path[:, 0].min() == 0)
             or (c0 > 0 and path[:, 1].min() == 0)
@@ -140,6 +234,93 @@ def grid_path(
     return ((path[:, 0] + r0) * width + path[:, 1] + c0).tolist()
 
 
+def _meets_blocked(
+    field: RouteField, a: FloatArray, b: FloatArray
+) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
+    """Which chords ``a[i] -> b[i]`` (cell units, the map's corner at 0) meet a blocked cell
+    or the outside of the map: the chords owning the cells met, and whether each is blocked.
+
+    The cells met are those of the chord's ends and, at every crossing of a line
+    ``TOUCH_GAP`` of a cell to either side of a cell edge, the 2 x 2 cells around the
+    crossing: every cell whose square, grown by ``TOUCH_GAP``, the chord meets.
+    """
+    gap = TOUCH_GAP
+    owners: list[NDArray[np.int64]] = []
+    columns: list[NDArray[np.int64]] = []
+    rows: list[NDArray[np.int64]] = []
+    for axis in (0, 1):
+        other = 1 - axis
+        low = np.minimum(a[:, axis], b[:, axis])
+        high = np.maximum(a[:, axis], b[:, axis])
+        span = b[:, axis] - a[:, axis]
+        for side in (-gap, gap):
+            first = np.ceil(low - side).astype(np.int64)
+            count = np.maximum(np.floor(high - side).astype(np.int64) - first + 1, 0)
+            count[span == 0] = 0
+            owner = np.repeat(np.arange(a.shape[0]), count)
+            line = first[owner] + np.arange(owner.size) - np.repeat(np.cumsum(count) - count, count)
+            t = (line + side - a[owner, axis]) / span[owner]
+            across = a[owner, other] + t * (b[owner, other] - a[owner, other])
+            for cell_axis in (line - 1, line):
+                for offset in (-gap, gap):
+                    owners.append(owner)
+                    cell_other = np.floor(across + offset).astype(np.int64)
+                    (columns if axis == 0 else rows).append(cell_axis)
+                    (rows if axis == 0 else columns).append(cell_other)
+    for end in (a, b):
+        for du in (-gap, gap):
+            for dv in (-gap, gap):
+                owners.append(np.arange(a.shape[0]))
+                columns.append(np.floor(end[:, 0] + du).astype(np.int64))
+                rows.append(np.floor(end[:, 1] + dv).astype(np.int64))
+    col = np.clip(np.concatenate(columns), -1, field.grid.width) + 1
+    row = np.clip(np.concatenate(rows), -1, field.grid.height) + 1
+    return np.concatenate(owners), np.isneginf(field.clearance[row, col])
+
+
+def _violations(
+    field: RouteField,
+    points: FloatArray,
+    starts: NDArray[np.int64],
+    ends: NDArray[np.int64],
+    required: FloatArray | None,
+) -> NDArray[np.bool_]:
+    """Which chords ``points[starts] -> points[ends]`` are not clear.
+
+    A chord is not clear when it meets a blocked cell or leaves the map
+    (:func:`_meets_blocked`, exact), or when the clearance at one of its points every half
+    cell (interpolated between cell centres) falls more than ``TOLERANCE_CELLS`` below the
+    ``required`` clearance of the path it replaces, taken at the same fraction of the
+    stretch (``required`` interpolated at ``starts + t (ends - starts)``).
+    """
+    grid = field.grid
+    size = grid.cell_size
+    uv = (points - np.asarray(grid.origin)) / size
+    a, b = uv[starts], uv[ends]
+    owner, blocked = _meets_blocked(field, a, b)
+    failed = np.bincount(owner[blocked], minlength=starts.size) > 0
+    if required is None:
+        return failed
+    count = np.ceil(2.0 * np.abs(b - a).max(axis=1) - 1e-6).astype(np.int64) + 1
+    owner = np.repeat(np.arange(starts.size), count)
+    t = (np.arange(owner.size) - np.repeat(np.cumsum(count) - count, count)) / np.maximum(
+        count[owner] - 1, 1
+    )
+    at = a[owner] + t[:, None] * (b - a)[owner] + 0.5  # from the centre of cell (-1, -1)
+    corner = np.clip(np.floor(at).astype(np.int64), 0, [grid.width, grid.height])
+    fraction = at - corner
+    values = np.maximum(field.clearance, -size)
+    x0, y0 = corner[:, 0], corner[:, 1]
+    fx, fy = fraction[:, 0], fraction[:, 1]
+    clearance = (1 - fy) * ((1 - fx) * values[y0, x0] + fx * values[y0, x0 + 1]) + fy * (
+        (1 - fx) * values[y0 + 1, x0] + fx * values[y0 + 1, x0 + 1]
+    )
+    position = starts[owner] + t * (ends - starts)[owner]
+    need = np.interp(position, np.arange(required.size), required)
+    short = clearance < need - TOLERANCE_CELLS * size
+    return failed | (np.bincount(owner[short], minlength=starts.size) > 0)
+
+
 def shortcut_polyline(grid: GridMap, points: FloatArray) -> FloatArray:
     """Keep only the vertices a taut string needs (string pulling by visibility splitting).
 
@@ -150,59 +331,43 @@ def shortcut_polyline(grid: GridMap, points: FloatArray) -> FloatArray:
     ``TOUCH_GAP`` of a cell from every blocked cell, so the taut polyline never runs exactly
     along an obstacle's edge or through the corner point between two blocked cells.
     """
-    return points[_pull_taut(points, [(0, len(points) - 1, grid)])]
+    field = route_field(grid, 0.0)
+    field.window(0, grid.height, 0, grid.width)
+    return points[_pull_taut(field, points, None)]
 
 
-def _pull_taut(points: FloatArray, runs: list[tuple[int, int, GridMap]]) -> list[int]:
-    """Indices of the vertices :func:`shortcut_polyline` keeps, for consecutive runs of one
-    path (``first``, ``last`` index and the grid each is pulled on; run ends are kept), all
-    runs pulled together so every level costs one batched test per grid."""
+def _pull_taut(field: RouteField, points: FloatArray, required: FloatArray | None) -> list[int]:
+    """Indices of the vertices :func:`shortcut_polyline` keeps, a shortcut being clear when
+    :func:`_violations` finds no cell below the ``required`` clearance of the vertices it
+    replaces (the ends are always kept)."""
+    last_index = len(points) - 1
     needed = np.zeros(len(points), dtype=bool)
-    owner = np.zeros(len(points), dtype=np.int64)
-    for number, (first, last, _) in enumerate(runs):
-        needed[[first, last]] = True
-        owner[first + 1 : last] = number
-    grids = [grid for _, _, grid in runs]
+    needed[[0, last_index]] = True
 
-    def blocked(
-        starts: NDArray[np.int64], ends: NDArray[np.int64], run: NDArray[np.int64]
-    ) -> NDArray[np.bool_]:
-        """Which segments ``starts -> ends`` (of runs ``run``) are not clear on their grid."""
-        result = np.zeros(starts.size, dtype=bool)
-        for number in np.unique(run):
-            mine = run == number
-            grid = grids[number]
-            result[mine], _ = segments_violations(
-                grid, points[starts[mine]], points[ends[mine]], shrink=-TOUCH_GAP * grid.cell_size
-            )
-        return result
+    def blocked(starts: NDArray[np.int64], ends: NDArray[np.int64]) -> NDArray[np.bool_]:
+        return _violations(field, points, starts, ends, required)
 
-    pending = [(first, last, number) for number, (first, last, _) in enumerate(runs)]
+    pending = [(0, last_index)]
     while pending:
-        spans = np.array(pending, dtype=np.int64).reshape(-1, 3)
+        spans = np.array(pending, dtype=np.int64).reshape(-1, 2)
         spans = spans[spans[:, 1] - spans[:, 0] > 1]
         if not spans.size:
             break
         pending = []
-        for first, last, number in spans[blocked(spans[:, 0], spans[:, 1], spans[:, 2])]:
+        for first, last in spans[blocked(spans[:, 0], spans[:, 1])]:
             inner = points[first + 1 : last]
             chord = points[last] - points[first]
             offset = inner - points[first]
             distance = np.abs(chord[0] * offset[:, 1] - chord[1] * offset[:, 0])
-            split = first + 1 + int(np.argmax(distance))
+            # in cells, rounded, so that equally far vertices tie on every scale of map
+            scaled = np.round(distance / (field.grid.cell_size * np.hypot(*chord)), 6)
+            split = first + 1 + int(np.argmax(scaled))
             needed[split] = True
-            pending += [(first, split, number), (split, last, number)]
-    ends = {int(i) for first, last, _ in runs for i in (first, last)}
+            pending += [(first, split), (split, last)]
     kept: list[int] = np.flatnonzero(needed).tolist()
     while len(kept) > 2:
         index = np.array(kept)
-        middle = index[1:-1]
-        movable = np.array([int(i) not in ends for i in middle], dtype=bool)
-        removable = movable.copy()
-        if movable.any():
-            removable[movable] = ~blocked(
-                index[:-2][movable], index[2:][movable], owner[middle[movable]]
-            )
+        removable = ~blocked(index[:-2], index[2:])
         if not removable.any():
             break
         drop: set[int] = set()
@@ -214,24 +379,18 @@ def _pull_taut(points: FloatArray, runs: list[tuple[int, int, GridMap]]) -> list
 
 
 def route(grid: GridMap, start: FloatArray, goal: FloatArray, margin: float) -> Route:
-    """A margin-keeping taut route from ``start`` to ``goal`` on the planning grid ``grid``."""
-    kept_clear = grid.inflate(margin) if margin > 0 else grid
-    band = kept_clear.blocked & ~grid.blocked
-    cells = grid_path(grid, int(grid.cell_of(*start)), int(grid.cell_of(*goal)), band, GREEDY)
+    """A clearance-keeping taut route from ``start`` to ``goal`` on the planning grid ``grid``
+    (module docstring)."""
+    cells = grid_path(grid, int(grid.cell_of(*start)), int(grid.cell_of(*goal)), margin, GREEDY)
+    field = route_field(grid, margin)
     centres = _cell_centres(grid, cells)
     centres[0], centres[-1] = start, goal
-    flat_band = band.reshape(-1)[np.asarray(cells)]
-    breaks = np.flatnonzero(np.diff(flat_band.astype(np.int8))) + 1
-    firsts = np.concatenate([[0], breaks - 1]).astype(np.int64)
-    lasts = np.concatenate([breaks - 1, [len(cells) - 1]]).astype(np.int64)
-    # Each run is pulled on its own grid; neighbouring runs share their junction vertex.
-    runs = [
-        (int(first), int(last), grid if flat_band[min(first + 1, last)] else kept_clear)
-        for first, last in zip(firsts, lasts, strict=True)
-        if last > first
-    ]
-    kept = _pull_taut(centres, runs) if runs else [0, len(cells) - 1]
-    return Route(cells, centres, centres[kept], flat_band[kept], float(margin))
+    rows, cols = np.divmod(np.asarray(cells, dtype=np.int64), grid.width)
+    clearance = field.clearance[rows + 1, cols + 1].astype(np.float64)
+    nearby = ndimage.minimum_filter1d(clearance, size=2 * NEARBY_CELLS + 1, mode="nearest")
+    required = np.minimum(margin, nearby) if margin > 0 else None
+    kept = np.asarray(_pull_taut(field, centres, required), dtype=np.int64)
+    return Route(cells, centres, centres[kept], clearance, kept, float(margin))
 
 
 def _cell_centres(grid: GridMap, cells: list[int]) -> FloatArray:

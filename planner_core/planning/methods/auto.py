@@ -10,12 +10,17 @@ from planner_core.planning.settings import PlanSettings
 __all__ = ["AutoMethod"]
 
 AUTO_BEZIER_ATTEMPTS = 2
+AUTO_CELLS_PER_POINT = 6
 
 
 class AutoMethod:
     """Tries ``single`` first (at most ``AUTO_BEZIER_ATTEMPTS`` attempts) when the taut route
-    turns no more often than the curve has control points, and ``composite`` otherwise or
-    when the single curve stays infeasible; the result's ``method`` says which was used."""
+    is straight, or turns no more often than the curve has control points and crosses at most
+    ``AUTO_CELLS_PER_POINT`` cells per control point (the paper's map: 24 cells, 7 points);
+    ``composite`` otherwise or when the single curve stays infeasible. The result's
+    ``method`` says which was used. (On real maps a route that turns is hundreds of cells
+    long; one curve of 7-9 control points followed 5 of 68 such routes with at most 7 turns,
+    on Nav2's and synthetic maps.)"""
 
     name = "auto"
     follows_route = True
@@ -35,7 +40,8 @@ class AutoMethod:
     def schedule(self, settings: PlanSettings, route: Route) -> list[tuple[CurveMethod, int]]:
         composite = (self.composite, settings.max_attempts)
         turns = len(route.polyline) - 2
-        if turns <= settings.control_points:
+        short = len(route.cells) <= AUTO_CELLS_PER_POINT * settings.control_points
+        if turns == 0 or (turns <= settings.control_points and short):
             return [(self.single, min(AUTO_BEZIER_ATTEMPTS, settings.max_attempts)), composite]
         return [composite]
 
