@@ -5,7 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-from planner_core.contract.schema import (
+from planner_core import FUNCTIONS
+from planner_core.contract import (
     BuiltinMap,
     Limits,
     MapResolver,
@@ -15,11 +16,10 @@ from planner_core.contract.schema import (
     prepare_plan,
 )
 from planner_core.optimize import ALGORITHMS
-from planner_core.optimize.benchmarks import FUNCTIONS
 from planner_core.optimize.suite import PAPER_PROTOCOL, QUICK_PRESET
-from planner_core.planning.planner import first_encoding
+from planner_core.planning import first_encoding
+from service.grid_codec import EncodedGrid
 from service.jobs import benchmark_time_limit
-from service.maps import EncodedGrid
 from service.models import BenchmarkRequest
 from service.problems import ProblemError
 from service.settings import Settings

@@ -20,7 +20,8 @@ from collections.abc import Callable
 from typing import Any
 
 from service.backend import BackendEvents, Outcome, Task
-from service.maps import EncodedGrid, GridCache
+from service.catalogue import GridCache
+from service.grid_codec import EncodedGrid
 from service.worker import WorkerGrids, run_task
 
 RELAY_EVERY_S = 0.2

@@ -7,8 +7,8 @@ from typing import Annotated
 
 from fastapi import Depends, Header, Request
 
+from service.catalogue import MapCatalogue
 from service.jobs import JobManager
-from service.maps import MapCatalogue
 from service.metrics import ServiceMetrics
 from service.problems import ProblemError
 from service.settings import Settings

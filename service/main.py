@@ -15,10 +15,10 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from service import problems
 from service.backend import Backend
+from service.catalogue import MapCatalogue
 from service.jobs import JobManager
-from service.maps import MapCatalogue
 from service.metrics import ServiceMetrics
-from service.routes import benchmarks, maps, meta, plans
+from service.routes import benchmarks, maps, meta, plans, ros
 from service.settings import Settings
 from service.store import JobStore
 
@@ -33,7 +33,14 @@ are sent as ``null``. Errors are RFC 9457 ``application/problem+json``.
 """
 
 
-ROUTERS = (plans.router, benchmarks.router, maps.router, meta.catalogue, meta.operations)
+ROUTERS = (
+    plans.router,
+    ros.router,
+    benchmarks.router,
+    maps.router,
+    meta.catalogue,
+    meta.operations,
+)
 
 
 class BodyLimit:

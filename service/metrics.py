@@ -3,13 +3,15 @@
 Everything is counted in the API process: workers report what they did (a map cache hit or
 miss, a cell's duration) with their task's outcome, so no multiprocess collection is needed,
 and it works the same when the workers are on a Dask cluster. Gauges of the queue, the
-workers and the stored jobs are read when ``/metrics`` is scraped.
+workers and the stored jobs are read when ``/metrics`` is scraped, through the two small
+protocols below (the job manager and the store satisfy them), so this module imports nothing
+of the service.
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterator
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 from prometheus_client import (
     CollectorRegistry,
@@ -21,11 +23,31 @@ from prometheus_client import (
 from prometheus_client.core import GaugeMetricFamily, Metric
 from prometheus_client.registry import Collector
 
-if TYPE_CHECKING:
-    from service.jobs import JobManager
-    from service.store import JobStore
-
 BUCKETS = (0.05, 0.1, 0.25, 0.5, 1.0, 2.5, 5.0, 10.0, 30.0, 60.0, 300.0, 900.0, 3600.0)
+
+
+class QueueState(Protocol):
+    """What the job manager tells a scrape: its queue and its workers."""
+
+    @property
+    def queue_depth(self) -> int: ...
+
+    @property
+    def running_count(self) -> int: ...
+
+    @property
+    def running_tasks(self) -> int: ...
+
+    @property
+    def capacity(self) -> int: ...
+
+
+class StoredCounts(Protocol):
+    """What the store tells a scrape: jobs by kind and status, and the listed maps."""
+
+    def counts(self) -> dict[tuple[str, str], int]: ...
+
+    def map_count(self) -> int: ...
 
 
 class ServiceMetrics:
@@ -79,7 +101,7 @@ class ServiceMetrics:
     def job_duration(self, kind: str) -> Histogram:
         return self.plan_durations if kind == "plan" else self.benchmark_durations
 
-    def watch(self, store: JobStore, manager: JobManager) -> None:
+    def watch(self, store: StoredCounts, manager: QueueState) -> None:
         """Report the queue, the workers and the stored jobs and maps at every scrape."""
         self.registry.register(_StateCollector(store, manager))
 
@@ -88,7 +110,7 @@ class ServiceMetrics:
 
 
 class _StateCollector(Collector):
-    def __init__(self, store: JobStore, manager: JobManager) -> None:
+    def __init__(self, store: StoredCounts, manager: QueueState) -> None:
         self.store, self.manager = store, manager
 
     def collect(self) -> Iterator[Metric]:

@@ -11,7 +11,8 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, field_validator
 
-from planner_core.contract.schema import (
+from planner_core import FUNCTIONS
+from planner_core.contract import (
     AlgorithmName,
     CellListMap,
     OccupancyMap,
@@ -21,7 +22,6 @@ from planner_core.contract.schema import (
     Strict,
     finite_or_null,
 )
-from planner_core.optimize.benchmarks import FUNCTIONS
 from planner_core.optimize.suite import SuiteResult
 
 FunctionName = Literal["sphere", "rosenbrock", "penalized_1", "schwefel_2_21"]

@@ -75,6 +75,11 @@ class ProblemError(Exception):
         )
 
 
+def problem_doc(description: str) -> dict[str, Any]:
+    """OpenAPI documentation of a problem+json response (a route's ``responses`` entry)."""
+    return {"model": Problem, "description": description, "content": {PROBLEM_JSON: {}}}
+
+
 def _location(loc: Sequence[Any]) -> str:
     return ".".join(str(part) for part in loc)
 

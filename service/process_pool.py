@@ -24,7 +24,8 @@ from multiprocessing.process import BaseProcess
 from typing import Any
 
 from service.backend import BackendEvents, Outcome, Task
-from service.maps import EncodedGrid, GridCache
+from service.catalogue import GridCache
+from service.grid_codec import EncodedGrid
 from service.store import connect, read_grid
 from service.worker import WorkerGrids, run_task
 

@@ -24,9 +24,9 @@ from typing import Any
 
 from pydantic import TypeAdapter
 
-from planner_core.contract.schema import KinematicsOptions
+from planner_core.contract import KinematicsOptions
 from planner_core.optimize.suite import CellSpec, suite_cells
-from planner_core.planning.planner import PlanSettings
+from planner_core.planning import PlanSettings
 
 VERSION = 1
 

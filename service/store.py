@@ -23,7 +23,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
 
-from service.maps import EncodedGrid
+from service.grid_codec import EncodedGrid
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS jobs (

@@ -1,7 +1,7 @@
 """What runs in a worker: one task, a plan or a benchmark cell, from its job spec.
 
 The task's spec is all the worker reads (:mod:`service.specs`); the map comes from the
-worker's :class:`~service.maps.GridCache` by id, or on a miss from the job store (local
+worker's :class:`~service.catalogue.GridCache` by id, or on a miss from the job store (local
 workers) or with the task (Dask workers). A worker checks the time limit at every iteration,
 and with every progress report (at most every ``REPORT_EVERY_S`` seconds) whether it was asked
 to stop, so an overdue task stops at its next iteration and a cancelled one within
@@ -16,12 +16,13 @@ from collections.abc import Callable
 from dataclasses import asdict
 from typing import Any, Literal, Protocol
 
-from planner_core.contract.schema import plan_result_json
-from planner_core.maps.grid import BUILTIN_MAPS, GridMap
+from planner_core.contract import plan_result_json
+from planner_core.maps import BUILTIN_MAPS, GridMap
 from planner_core.optimize.suite import CellProgress, CellSpec, run_cell
-from planner_core.planning.planner import NoPathError, PlanningError, PlanProgress, plan
+from planner_core.planning import NoPathError, PlanningError, PlanProgress, plan
 from service.backend import Outcome, Task
-from service.maps import EncodedGrid, GridCache
+from service.catalogue import GridCache
+from service.grid_codec import EncodedGrid
 from service.specs import PlanSpec, SpecError
 
 REPORT_EVERY_S = 0.1

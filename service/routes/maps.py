@@ -11,14 +11,13 @@ from fastapi.responses import JSONResponse
 from pydantic import TypeAdapter, ValidationError
 from starlette.datastructures import UploadFile
 
-from planner_core.contract.schema import RequestError, build_map
-from planner_core.maps.grid import BUILTIN_MAPS, BuiltinMap, GridMap, MapError
+from planner_core.contract import RequestError, build_map
+from planner_core.maps import BUILTIN_MAPS, BuiltinMap, GridMap, MapError
 from service.convert import problem
 from service.deps import CatalogueDep, SettingsDep, StoreDep, require_api_key
-from service.maps import EncodedGrid, png_size, preview_png
+from service.grid_codec import EncodedGrid, png_size, preview_png
 from service.models import MapInfo, MapUpload
-from service.problems import ProblemError
-from service.routes.jobs import problem_doc
+from service.problems import ProblemError, problem_doc
 from service.settings import Settings
 from service.store import MapRecord, MapStoreFull
 
@@ -27,8 +26,8 @@ router = APIRouter(
     tags=["maps"],
     dependencies=[Depends(require_api_key)],
     responses={
-        401: problem_doc(401, "missing or wrong API key"),
-        422: problem_doc(422, "invalid request; invalid_params names the fields"),
+        401: problem_doc("missing or wrong API key"),
+        422: problem_doc("invalid request; invalid_params names the fields"),
     },
 )
 
@@ -208,10 +207,10 @@ async def _form_upload(request: Request, settings: Settings) -> tuple[GridMap, s
     responses={
         200: {"model": MapInfo, "description": "this map was stored already (same id)"},
         201: {"description": "stored; the Location header names the map"},
-        400: problem_doc(400, "invalid JSON"),
-        413: problem_doc(413, "over a size limit (max_cells, max_body_bytes)"),
-        415: problem_doc(415, "neither JSON nor multipart/form-data"),
-        422: problem_doc(422, "invalid map; invalid_params names the fields"),
+        400: problem_doc("invalid JSON"),
+        413: problem_doc("over a size limit (max_cells, max_body_bytes)"),
+        415: problem_doc("neither JSON nor multipart/form-data"),
+        422: problem_doc("invalid map; invalid_params names the fields"),
     },
 )
 async def create_map(
@@ -266,8 +265,8 @@ async def create_map(
             "content": {"image/png": {}},
             "description": "the metadata; with format=png a 1-bit image, a pixel per cell",
         },
-        404: problem_doc(404, "no such stored map"),
-        422: problem_doc(422, "bad map id or format"),
+        404: problem_doc("no such stored map"),
+        422: problem_doc("bad map id or format"),
     },
 )
 async def get_map(
@@ -291,7 +290,7 @@ async def get_map(
     operation_id="deleteMap",
     status_code=204,
     summary="Delete a stored map (jobs already queued on it still run)",
-    responses={404: problem_doc(404, "no such stored map"), 422: problem_doc(422, "bad map id")},
+    responses={404: problem_doc("no such stored map"), 422: problem_doc("bad map id")},
 )
 def delete_map(map_id: MapId, store: StoreDep, catalogue: CatalogueDep) -> Response:
     if not store.delete_map(map_id):

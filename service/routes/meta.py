@@ -9,15 +9,15 @@ from prometheus_client import CONTENT_TYPE_LATEST
 from planner_core.optimize import ALGORITHMS, COMMON_DEFAULTS
 from service.deps import ManagerDep, MetricsDep, StoreDep, require_api_key
 from service.models import AlgorithmInfo, Health
-from service.routes.jobs import problem_doc
+from service.problems import problem_doc
 
 catalogue = APIRouter(
     prefix="/v1",
     tags=["catalogue"],
     dependencies=[Depends(require_api_key)],
     responses={
-        401: problem_doc(401, "missing or wrong API key"),
-        422: problem_doc(422, "invalid request"),
+        401: problem_doc("missing or wrong API key"),
+        422: problem_doc("invalid request"),
     },
 )
 operations = APIRouter(tags=["operations"])
