@@ -37,7 +37,7 @@ from service.settings import Settings
 router = APIRouter(
     prefix="/v1/benchmarks", tags=["benchmarks"], dependencies=[Depends(require_api_key)]
 )
-BENCHMARKS = JobRoutes("benchmark", "/v1/benchmarks")
+BENCHMARKS = JobRoutes("benchmark", "/v1/benchmarks", BenchmarkJob)
 
 
 def check_benchmark(body: BenchmarkRequest, settings: Settings, manager: JobManager) -> Submission:
@@ -49,6 +49,7 @@ def check_benchmark(body: BenchmarkRequest, settings: Settings, manager: JobMana
     "",
     status_code=202,
     response_model=BenchmarkJob,
+    response_model_exclude_unset=True,
     operation_id="createBenchmark",
     summary="Queue a benchmark job",
     dependencies=[Depends(require_json)],
@@ -58,11 +59,14 @@ async def create_benchmark(
     body: BenchmarkRequest,
     settings: SettingsDep,
     manager: ManagerDep,
+    response: Response,
     validate_only: ValidateOnly = False,
     idempotency_key: IdempotencyKey = None,
-) -> Response:
+) -> BenchmarkJob | Response:
     submission = await run_in_threadpool(check_benchmark, body, settings, manager)
-    return BENCHMARKS.submit(body, submission, settings, manager, validate_only, idempotency_key)
+    return BENCHMARKS.submit(
+        body, submission, settings, manager, validate_only, idempotency_key, response
+    )
 
 
 @router.get(
@@ -81,26 +85,30 @@ async def list_benchmarks(
 @router.get(
     "/{job_id}",
     response_model=BenchmarkJob,
+    response_model_exclude_unset=True,
     operation_id="getBenchmark",
     summary="Read a benchmark job (and its result once it has succeeded)",
     responses=READ_RESPONSES,
 )
 async def get_benchmark(
-    job_id: JobId, store: StoreDep, manager: ManagerDep, wait: Wait = 0.0
-) -> Response:
-    return await BENCHMARKS.read(store, manager, job_id, wait)
+    job_id: JobId, store: StoreDep, manager: ManagerDep, response: Response, wait: Wait = 0.0
+) -> BenchmarkJob | Response:
+    return await BENCHMARKS.read(store, manager, job_id, wait, response)
 
 
 @router.delete(
     "/{job_id}",
     status_code=202,
     response_model=BenchmarkJob,
+    response_model_exclude_unset=True,
     operation_id="cancelBenchmark",
     summary="Cancel a queued or running benchmark job",
     responses=CANCEL_RESPONSES,
 )
-async def cancel_benchmark(job_id: JobId, store: StoreDep, manager: ManagerDep) -> Response:
-    return BENCHMARKS.cancel(store, manager, job_id)
+async def cancel_benchmark(
+    job_id: JobId, store: StoreDep, manager: ManagerDep, response: Response
+) -> BenchmarkJob | Response:
+    return BENCHMARKS.cancel(store, manager, job_id, response)
 
 
 @router.get(

@@ -1,28 +1,38 @@
 """What the plan and benchmark routers share: a job's API view, its parameters, its documented
 responses, and :class:`JobRoutes`, the behaviour behind every job endpoint (submit, read with
-long-poll, list with paging, cancel, stream events) for one kind of job."""
+long-poll, list with paging, cancel, stream events) for one kind of job.
+
+A job is answered as its response model (``PlanJob``, ``BenchmarkJob``), which FastAPI
+serialises; the routes set ``response_model_exclude_unset`` so that the body has the fields
+the job has, as before (a plan's progress has no benchmark fields). Pydantic validates and
+writes a 100 001-sample plan about seven times faster than ``json.dumps`` writes the same
+dict (``bench/bench_job_response.py``).
+"""
 
 from __future__ import annotations
 
 import asyncio
 import hashlib
 import json
+import logging
 from collections.abc import AsyncIterator
 from dataclasses import dataclass
-from typing import Annotated, Any
+from typing import Annotated, Any, Generic, TypeVar
 
 from fastapi import Header, Path, Query, Response
 from fastapi.responses import JSONResponse
-from pydantic import BaseModel
+from pydantic import BaseModel, ValidationError
 from sse_starlette import EventSourceResponse, ServerSentEvent
 
 from planner_core.contract import json_safe
 from service.convert import Submission
 from service.jobs import JobManager, NotAccepting, QueueFull
-from service.models import JobList
+from service.models import JobBase, JobList
 from service.problems import ProblemError, problem_doc
 from service.settings import Settings
 from service.store import TERMINAL, IdempotencyConflict, JobRecord, JobStore, MapGone
+
+log = logging.getLogger("service.routes")
 
 MAX_WAIT_S = 30.0
 EVENT_POLL_S = 0.2
@@ -115,12 +125,34 @@ def job_json(record: JobRecord) -> dict[str, Any]:
     }
 
 
+Model = TypeVar("Model", bound=BaseModel)
+Job = TypeVar("Job", bound=JobBase)
+
+
+def as_model(
+    model: type[Model], stored: dict[str, Any], status_code: int, response: Response
+) -> Model | JSONResponse:
+    """``stored`` (a job's view, a stored result's part) as ``model``, for FastAPI to send
+    with the route's status and ``response``'s headers. What an earlier version stored and
+    ``model`` no longer reads (a field renamed since) is sent as stored, with the same status
+    and headers, as it was before the routes returned models."""
+    try:
+        return model.model_validate(stored)
+    except ValidationError as exc:
+        log.warning(
+            "a stored %s is sent as stored: %d fields unread", model.__name__, exc.error_count()
+        )
+        return JSONResponse(stored, status_code=status_code, headers=dict(response.headers))
+
+
 @dataclass(frozen=True)
-class JobRoutes:
-    """The job endpoints' behaviour for one kind of job (``plan``, ``benchmark``) at ``path``."""
+class JobRoutes(Generic[Job]):
+    """The job endpoints' behaviour for one kind of job (``plan``, ``benchmark``) at ``path``,
+    answered as ``model``."""
 
     kind: str
     path: str
+    model: type[Job]
 
     def location(self, job_id: str) -> str:
         return f"{self.path}/{job_id}"
@@ -140,8 +172,9 @@ class JobRoutes:
         manager: JobManager,
         validate_only: bool,
         idempotency_key: str | None,
-    ) -> Response:
-        """Queue the checked request (202 and its Location), or with ``validate_only`` answer
+        response: Response,
+    ) -> Job | Response:
+        """Queue the checked request (202 with its Location), or with ``validate_only`` answer
         the checked request and its sizes; 503 when the queue is full or the service stops,
         422 for a reused Idempotency-Key or a deleted stored map."""
         if validate_only:
@@ -195,9 +228,8 @@ class JobRoutes:
             raise ProblemError(
                 422, "invalid-map", "Invalid map", detail, invalid=[("body.map.id", detail)]
             ) from None
-        return JSONResponse(
-            job_json(record), status_code=202, headers={"Location": self.location(record.id)}
-        )
+        response.headers["Location"] = self.location(record.id)
+        return as_model(self.model, job_json(record), 202, response)
 
     def page(self, store: JobStore, limit: int, offset: int, status: str | None) -> JobList:
         """One page of this kind's jobs, newest first, without results; ``next`` links on."""
@@ -214,15 +246,17 @@ class JobRoutes:
         )
 
     async def read(
-        self, store: JobStore, manager: JobManager, job_id: str, wait: float
-    ) -> Response:
+        self, store: JobStore, manager: JobManager, job_id: str, wait: float, response: Response
+    ) -> Job | JSONResponse:
         """The job, once it has ended or ``wait`` seconds have passed."""
         self.load(store, job_id)
         if wait > 0:
             await manager.wait(job_id, wait)
-        return JSONResponse(job_json(self.load(store, job_id)))
+        return as_model(self.model, job_json(self.load(store, job_id)), 200, response)
 
-    def cancel(self, store: JobStore, manager: JobManager, job_id: str) -> Response:
+    def cancel(
+        self, store: JobStore, manager: JobManager, job_id: str, response: Response
+    ) -> Job | JSONResponse:
         """Cancel a queued job, or ask a running one to stop; 409 once it has ended."""
         record = self.load(store, job_id)
         if record.status in TERMINAL:
@@ -230,7 +264,7 @@ class JobRoutes:
                 409, "conflict", "Conflict", f"job {job_id} has already ended ({record.status})"
             )
         manager.cancel(job_id)
-        return JSONResponse(job_json(self.load(store, job_id)), status_code=202)
+        return as_model(self.model, job_json(self.load(store, job_id)), 202, response)
 
     def events(
         self, store: JobStore, settings: Settings, job_id: str, last_event_id: str | None

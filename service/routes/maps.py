@@ -7,7 +7,6 @@ from typing import Annotated, Any, Literal
 from fastapi import APIRouter, Depends, Path, Query, Request, Response
 from fastapi.concurrency import run_in_threadpool
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import JSONResponse
 from pydantic import TypeAdapter, ValidationError
 from starlette.datastructures import UploadFile
 
@@ -215,12 +214,13 @@ async def _form_upload(request: Request, settings: Settings) -> tuple[GridMap, s
 )
 async def create_map(
     request: Request,
+    response: Response,
     settings: SettingsDep,
     store: StoreDep,
     name: Annotated[
         str | None, Query(max_length=200, description="a name for humans (not part of the id)")
     ] = None,
-) -> JSONResponse:
+) -> MapInfo:
     """A ROS OccupancyGrid, occupancy rows or a cell list as JSON (the forms a plan's ``map``
     takes), or a map_server YAML with its PGM/PNG image as multipart/form-data. The id is the
     hash of the normalised grid, so the same map stored twice is one map."""
@@ -248,11 +248,9 @@ async def create_map(
             f"{settings.max_stored_maps} maps are stored, the limit; delete one first",
             limit=f"max_stored_maps={settings.max_stored_maps}",
         ) from None
-    return JSONResponse(
-        stored_info(record).model_dump(mode="json"),
-        status_code=201 if created else 200,
-        headers={"Location": f"/v1/maps/{record.id}"},
-    )
+    response.status_code = 201 if created else 200
+    response.headers["Location"] = f"/v1/maps/{record.id}"
+    return stored_info(record)
 
 
 @router.get(
@@ -275,14 +273,14 @@ async def get_map(
     format: Annotated[
         Literal["json", "png"], Query(description="json: metadata; png: a preview image")
     ] = "json",
-) -> Response:
+) -> MapInfo | Response:
     record = store.map_record(map_id)
     encoded = store.grid(map_id) if record is not None and format == "png" else None
     if record is None or (format == "png" and encoded is None):
         raise ProblemError(404, "not-found", "Not found", f"no stored map {map_id!r}")
     if encoded is not None:
         return Response(await run_in_threadpool(preview_png, encoded), media_type="image/png")
-    return JSONResponse(stored_info(record).model_dump(mode="json"))
+    return stored_info(record)
 
 
 @router.delete(

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from fastapi import APIRouter, Depends, Response
-from fastapi.responses import JSONResponse
 from prometheus_client import CONTENT_TYPE_LATEST
 
 from planner_core.optimize import ALGORITHMS, COMMON_DEFAULTS
@@ -50,7 +49,7 @@ def health() -> Health:
     response_model=Health,
     responses={503: {"model": Health, "description": "pool or database not usable"}},
 )
-def ready(store: StoreDep, manager: ManagerDep) -> JSONResponse:
+def ready(store: StoreDep, manager: ManagerDep, response: Response) -> Health:
     """Ready: the worker pool and the database are usable."""
     checks: dict[str, str] = {}
     try:
@@ -60,8 +59,8 @@ def ready(store: StoreDep, manager: ManagerDep) -> JSONResponse:
         checks["database"] = f"error: {exc}"
     checks["pool"] = "ok" if manager.healthy() else "unavailable"
     ok = all(v == "ok" for v in checks.values())
-    body = Health(status="ok" if ok else "unavailable", checks=checks)
-    return JSONResponse(body.model_dump(), status_code=200 if ok else 503)
+    response.status_code = 200 if ok else 503
+    return Health(status="ok" if ok else "unavailable", checks=checks)
 
 
 @operations.get(

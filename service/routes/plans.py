@@ -39,7 +39,7 @@ from service.settings import Settings
 from service.warm import resolve_warm_start
 
 router = APIRouter(prefix="/v1/plans", tags=["plans"], dependencies=[Depends(require_api_key)])
-PLANS = JobRoutes("plan", "/v1/plans")
+PLANS = JobRoutes("plan", "/v1/plans", PlanJob)
 
 
 def check_plan(
@@ -58,6 +58,7 @@ def check_plan(
     "",
     status_code=202,
     response_model=PlanJob,
+    response_model_exclude_unset=True,
     operation_id="createPlan",
     summary="Queue a plan job",
     dependencies=[Depends(require_json)],
@@ -68,11 +69,14 @@ async def create_plan(
     settings: SettingsDep,
     manager: ManagerDep,
     catalogue: CatalogueDep,
+    response: Response,
     validate_only: ValidateOnly = False,
     idempotency_key: IdempotencyKey = None,
-) -> Response:
+) -> PlanJob | Response:
     submission = await run_in_threadpool(check_plan, body, settings, manager, catalogue)
-    return PLANS.submit(body, submission, settings, manager, validate_only, idempotency_key)
+    return PLANS.submit(
+        body, submission, settings, manager, validate_only, idempotency_key, response
+    )
 
 
 @router.get(
@@ -91,26 +95,30 @@ async def list_plans(
 @router.get(
     "/{job_id}",
     response_model=PlanJob,
+    response_model_exclude_unset=True,
     operation_id="getPlan",
     summary="Read a plan job (and its result once it has succeeded)",
     responses=READ_RESPONSES,
 )
 async def get_plan(
-    job_id: JobId, store: StoreDep, manager: ManagerDep, wait: Wait = 0.0
-) -> Response:
-    return await PLANS.read(store, manager, job_id, wait)
+    job_id: JobId, store: StoreDep, manager: ManagerDep, response: Response, wait: Wait = 0.0
+) -> PlanJob | Response:
+    return await PLANS.read(store, manager, job_id, wait, response)
 
 
 @router.delete(
     "/{job_id}",
     status_code=202,
     response_model=PlanJob,
+    response_model_exclude_unset=True,
     operation_id="cancelPlan",
     summary="Cancel a queued or running plan job",
     responses=CANCEL_RESPONSES,
 )
-async def cancel_plan(job_id: JobId, store: StoreDep, manager: ManagerDep) -> Response:
-    return PLANS.cancel(store, manager, job_id)
+async def cancel_plan(
+    job_id: JobId, store: StoreDep, manager: ManagerDep, response: Response
+) -> PlanJob | Response:
+    return PLANS.cancel(store, manager, job_id, response)
 
 
 @router.get(

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter, Depends
-from fastapi.responses import JSONResponse
+from fastapi import APIRouter, Depends, Response
 
 from planner_core.contract import NavMsgsPath
 from service.deps import ManagerDep, StoreDep, require_api_key
 from service.problems import ProblemError, problem_doc
-from service.routes.jobs import JobId, Wait
+from service.routes.jobs import JobId, Wait, as_model
 
 router = APIRouter(prefix="/v1/plans", tags=["plans"], dependencies=[Depends(require_api_key)])
 
@@ -16,6 +15,7 @@ router = APIRouter(prefix="/v1/plans", tags=["plans"], dependencies=[Depends(req
 @router.get(
     "/{job_id}/nav_msgs_path",
     response_model=NavMsgsPath,
+    response_model_exclude_unset=True,
     operation_id="getPlanNavPath",
     summary="A succeeded plan's path as a ROS nav_msgs/Path",
     responses={
@@ -26,8 +26,8 @@ router = APIRouter(prefix="/v1/plans", tags=["plans"], dependencies=[Depends(req
     },
 )
 async def get_plan_nav_path(
-    job_id: JobId, store: StoreDep, manager: ManagerDep, wait: Wait = 0.0
-) -> JSONResponse:
+    job_id: JobId, store: StoreDep, manager: ManagerDep, response: Response, wait: Wait = 0.0
+) -> NavMsgsPath | Response:
     if store.get(job_id, "plan", with_result=False) is None:
         raise ProblemError(404, "not-found", "Not found", f"no plan job {job_id!r}")
     if wait > 0:
@@ -38,4 +38,4 @@ async def get_plan_nav_path(
         raise ProblemError(
             409, "no-result", "Conflict", f"plan job {job_id} has no path ({status})"
         )
-    return JSONResponse(record.result["nav_msgs_path"])
+    return as_model(NavMsgsPath, record.result["nav_msgs_path"], 200, response)
