@@ -43,7 +43,7 @@ from pathlib import Path
 import numpy as np
 from scipy import ndimage
 
-from planner_core.contract.schema import plan_result_json
+from planner_core import contract
 from planner_core.maps.grid import GridMap
 from planner_core.maps.route import grid_path
 from planner_core.planning import PlanSettings, plan
@@ -211,7 +211,9 @@ def main() -> None:
                 path = (
                     folder / f"{set_name.replace(' ', '_').replace('/', '_')}-{method}-{index}.json"
                 )
-                path.write_text(json.dumps(plan_result_json(result)))
+                path.write_text(
+                    json.dumps(contract.PlanResult.from_plan(result).model_dump(mode="json"))
+                )
                 kappa_jump = result.joint_curvature_jumps
                 dkappa_jump = result.joint_curvature_derivative_jumps
                 row = {

@@ -41,7 +41,7 @@ import numpy as np
 from real_maps import SHARED, load, nav2_pairs
 from scipy.spatial import cKDTree
 
-from planner_core.contract.schema import plan_result_json
+from planner_core import contract
 from planner_core.geometry.poses import Pose
 from planner_core.maps.grid import GridMap
 from planner_core.planning import PlanResult, PlanSettings, plan, replan
@@ -136,7 +136,7 @@ def jump(previous: PlanResult, new: PlanResult) -> float:
 def check(yaml: Path, result: PlanResult, radius: float, folder: Path, tag: str) -> bool:
     """``check_path.py`` on the API's plan result of ``result``."""
     target = folder / f"{tag}.json"
-    target.write_text(json.dumps(plan_result_json(result)))
+    target.write_text(json.dumps(contract.PlanResult.from_plan(result).model_dump(mode="json")))
     tool = SHARED / "tools" / "check_path.py"
     run = subprocess.run(
         [sys.executable, str(tool), str(yaml), str(target), "--radius", str(radius)],

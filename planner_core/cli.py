@@ -26,11 +26,11 @@ from typing import Any
 import numpy as np
 from pydantic import ValidationError
 
-from planner_core.contract.schema import (
+from planner_core.contract import (
     PlanRequest,
+    PlanResult,
     PreparedPlan,
     RequestError,
-    plan_result_json,
     prepare_plan,
 )
 from planner_core.maps.formats import map_object
@@ -181,6 +181,13 @@ class Planned:
     request: PlanRequest
     result: PlannedPath
 
+    def response(self) -> dict[str, Any]:
+        """The API's ``PlanResult`` JSON of the outcome."""
+        body: dict[str, Any] = PlanResult.from_plan(
+            self.result, self.request.kinematics
+        ).model_dump(mode="json")
+        return body
+
 
 def _label(result: PlannedPath) -> str:
     points = len(result.control_points)
@@ -263,15 +270,13 @@ def plan_command(args: argparse.Namespace) -> int:
         planned.append(Planned(_label(result), model, result))
         print(report(planned[-1]))
     if args.out:
-        _write_json(args.out, plan_result_json(planned[0].result, planned[0].request.kinematics))
+        _write_json(args.out, planned[0].response())
         print(f"result: {args.out}")
     if args.nav_path:
-        _write_json(args.nav_path, plan_result_json(planned[0].result)["nav_msgs_path"])
+        _write_json(args.nav_path, planned[0].response()["nav_msgs_path"])
         print(f"nav_msgs/Path: {args.nav_path}")
     if args.compare_out and len(planned) > 1:
-        _write_json(
-            args.compare_out, plan_result_json(planned[1].result, planned[1].request.kinematics)
-        )
+        _write_json(args.compare_out, planned[1].response())
         print(f"comparison result: {args.compare_out}")
     if args.plot:
         from planner_core.plots import plot_plans

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-from planner_core.contract.schema import (
+from planner_core.contract import (
     BuiltinMap,
     Limits,
     MapResolver,

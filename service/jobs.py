@@ -23,7 +23,7 @@ import time
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
-from planner_core.contract.schema import json_safe
+from planner_core.contract import json_safe
 from planner_core.optimize.suite import CellResult, CellSpec, SuiteResult, estimated_cost
 from service.backend import Backend, Outcome, Task
 from service.metrics import ServiceMetrics

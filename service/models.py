@@ -11,7 +11,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, field_validator
 
-from planner_core.contract.schema import (
+from planner_core.contract import (
     AlgorithmName,
     CellListMap,
     OccupancyMap,

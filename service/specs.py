@@ -24,7 +24,7 @@ from typing import Any
 
 from pydantic import TypeAdapter
 
-from planner_core.contract.schema import KinematicsOptions
+from planner_core.contract import KinematicsOptions
 from planner_core.optimize.suite import CellSpec, suite_cells
 from planner_core.planning import PlanSettings
 

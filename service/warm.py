@@ -7,7 +7,7 @@ same after a restart, on any worker, whether or not the previous job is kept.
 
 from __future__ import annotations
 
-from planner_core.contract.schema import PlanRequest, WarmStartCurve, WarmStartPlan
+from planner_core.contract import PlanRequest, WarmStartCurve, WarmStartPlan
 from service.problems import ProblemError
 from service.store import JobStore
 

@@ -16,7 +16,7 @@ from collections.abc import Callable
 from dataclasses import asdict
 from typing import Any, Literal, Protocol
 
-from planner_core.contract.schema import plan_result_json
+from planner_core.contract import PlanResult
 from planner_core.maps.grid import BUILTIN_MAPS, GridMap
 from planner_core.optimize.suite import CellProgress, CellSpec, run_cell
 from planner_core.planning import NoPathError, PlanningError, PlanProgress, plan
@@ -140,7 +140,9 @@ def _run_plan(task: Task, report: _Reporter, grids: WorkerGrids, load: GridSourc
         },
         final=True,
     )
-    return report.outcome(plan_result_json(result, spec.kinematics), cached)
+    return report.outcome(
+        PlanResult.from_plan(result, spec.kinematics).model_dump(mode="json"), cached
+    )
 
 
 def _run_cell(spec: CellSpec, report: _Reporter) -> Outcome:

@@ -17,7 +17,7 @@ from typing import Any
 import pytest
 
 from planner_core.cli import collision_spans, main
-from planner_core.contract.schema import PlanRequest, PlanResult, plan_result_json, prepare_plan
+from planner_core.contract import PlanRequest, PlanResult, prepare_plan
 from planner_core.maps.formats import read_map_server
 from planner_core.planning import plan
 
@@ -67,9 +67,9 @@ def test_builtin_map_out_is_the_api_result(
         }
     )
     prepared = prepare_plan(request)
-    expected = plan_result_json(
+    expected = PlanResult.from_plan(
         plan(prepared.grid, prepared.start, prepared.goal, prepared.settings), request.kinematics
-    )
+    ).model_dump(mode="json")
     written = json.loads(out.read_text())
     assert set(written) == set(PlanResult.model_fields)
     for key in ("control_points", "path", "cost", "curvature_derivative_ds", "violations"):

@@ -17,7 +17,7 @@ from typing import Any
 
 import pytest
 
-from planner_core.contract.schema import PlanResult
+from planner_core.contract import PlanResult
 from planner_core.maps.formats import read_map_server
 from tests.live import LiveServer
 

@@ -8,7 +8,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from planner_core.contract.schema import PlanRequest, plan_result_json, prepare_plan
+from planner_core.contract import PlanRequest, PlanResult, prepare_plan
 from planner_core.geometry.bezier import curvature
 from planner_core.geometry.curves import BezierCurve, CompositeCurve, CubicSegments, Encoding
 from planner_core.geometry.ends import EndCondition, EndConditionError
@@ -290,7 +290,7 @@ def test_a_ros_pose_in_gives_its_quaternion_back_in_the_nav_msgs_path() -> None:
     prepared = prepare_plan(request)
     result = plan(prepared.grid, prepared.start, prepared.goal, prepared.settings)
     assert result.feasible
-    body = plan_result_json(result, request.kinematics)
+    body = PlanResult.from_plan(result, request.kinematics).model_dump(mode="json")
     path = body["nav_msgs_path"]
     assert path["header"]["frame_id"] == "odom" and path["header"]["stamp"] == {
         "sec": 0,
@@ -319,7 +319,7 @@ def test_the_nav_msgs_path_agrees_with_the_path_samples() -> None:
     )
     prepared = prepare_plan(request)
     result = plan(prepared.grid, prepared.start, prepared.goal, prepared.settings)
-    body = plan_result_json(result, request.kinematics)
+    body = PlanResult.from_plan(result, request.kinematics).model_dump(mode="json")
     poses = body["nav_msgs_path"]["poses"]
     assert all(p["header"]["frame_id"] == "map" for p in poses)
     xy = np.array([[p["pose"]["position"]["x"], p["pose"]["position"]["y"]] for p in poses])

@@ -7,7 +7,7 @@ from dataclasses import asdict, replace
 
 import numpy as np
 
-from planner_core.contract.schema import PlanResult, json_safe, plan_result_json
+from planner_core.contract import PlanResult, json_safe
 from planner_core.maps.grid import BUILTIN_MAPS
 from planner_core.optimize.suite import QUICK_PRESET, run_suite
 from planner_core.planning import PlanSettings, plan
@@ -27,7 +27,7 @@ def test_non_finite_plan_values_are_null_not_stand_ins() -> None:
         cost={**planned.cost, "total": math.inf, "max_curvature": math.inf},
         max_curvature=math.inf,
     )
-    body = plan_result_json(broken)
+    body = PlanResult.from_plan(broken).model_dump(mode="json")
     assert body["curvature"][0] is None and body["curvature"][7] is None
     assert body["curvature"][1:7] == planned.curvature[1:7].tolist()
     assert body["cost"]["total"] is None and body["max_curvature"] is None

@@ -7,7 +7,7 @@ from dataclasses import fields, replace
 
 import pytest
 
-from planner_core.contract.schema import KinematicsOptions
+from planner_core.contract import KinematicsOptions
 from planner_core.optimize.suite import suite_cells
 from planner_core.planning import PlanSettings
 from planner_core.planning.cost import CostWeights

@@ -12,7 +12,7 @@ from fastapi.responses import JSONResponse
 from pydantic import BaseModel
 from sse_starlette import EventSourceResponse, ServerSentEvent
 
-from planner_core.contract.schema import json_safe
+from planner_core.contract import json_safe
 from service.convert import Submission
 from service.deps import (
     CatalogueDep,

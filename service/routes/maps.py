@@ -11,7 +11,7 @@ from fastapi.responses import JSONResponse
 from pydantic import TypeAdapter, ValidationError
 from starlette.datastructures import UploadFile
 
-from planner_core.contract.schema import RequestError, build_map
+from planner_core.contract import RequestError, build_map
 from planner_core.maps.grid import BUILTIN_MAPS, BuiltinMap, GridMap, MapError
 from service.convert import problem
 from service.deps import CatalogueDep, SettingsDep, StoreDep, require_api_key

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from planner_core.contract.schema import PlanRequest
+from planner_core.contract import PlanRequest
 from service.convert import Submission, plan_submission
 from service.jobs import JobManager
 from service.maps import MapCatalogue

@@ -7,7 +7,7 @@ from typing import Annotated
 from fastapi import APIRouter, Query
 from fastapi.responses import JSONResponse
 
-from planner_core.contract.schema import NavMsgsPath
+from planner_core.contract import NavMsgsPath
 from service.deps import ManagerDep, StoreDep
 from service.problems import ProblemError
 from service.routes.jobs import MAX_WAIT_S, JobId, problem_doc
