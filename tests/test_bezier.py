@@ -9,14 +9,29 @@ import pytest
 
 from planner_core.geometry.bezier import (
     BezierBasis,
-    arc_length,
     bernstein,
     curvature,
-    de_casteljau,
-    derivative,
+    derivative_control_points,
     evaluate,
-    sample_curve,
 )
+from planner_core.geometry.curves import Curve, CurveProfile
+
+
+def de_casteljau(control_points: np.ndarray, t: float) -> np.ndarray:
+    """Reference evaluation of one point by repeated linear interpolation."""
+    points = np.array(control_points, dtype=np.float64)
+    while len(points) > 1:
+        points = (1.0 - t) * points[:-1] + t * points[1:]
+    return points[0]
+
+
+def derivative(control_points: np.ndarray, t: np.ndarray, order: int) -> np.ndarray:
+    """``d^k P / dt^k`` at ``t`` from the hodograph's control points (Eqs. 3-4)."""
+    return evaluate(derivative_control_points(control_points, order), t)
+
+
+def profile(control_points: np.ndarray, samples: int) -> CurveProfile:
+    return Curve.of("bezier", control_points).encoding().profile(control_points, samples)
 
 
 def test_bernstein_matches_binomial_formula_and_sums_to_one() -> None:
@@ -55,9 +70,9 @@ def test_curvature_of_a_near_circle_is_one_over_radius() -> None:
     angle = t * np.pi / 2
     target = radius * np.stack([np.cos(angle), np.sin(angle)], axis=-1)
     points, *_ = np.linalg.lstsq(bernstein(12, t), target, rcond=None)
-    samples = sample_curve(points, 201)
+    samples = profile(points, 201)
     np.testing.assert_allclose(samples.curvature[5:-5], 1 / radius, rtol=1e-5)
-    assert abs(samples.arc_length[-1] - radius * np.pi / 2) < 1e-4
+    assert abs(samples.s[-1] - radius * np.pi / 2) < 1e-4
 
 
 def test_curvature_derivative_matches_finite_differences() -> None:
@@ -71,32 +86,33 @@ def test_curvature_derivative_matches_finite_differences() -> None:
 
     numeric = (kappa(t + h) - kappa(t - h)) / (2 * h)
     basis = BezierBasis.get(6, 1001)
-    samples = sample_curve(points, 1001)
+    samples = profile(points, 1001)
     index = np.searchsorted(basis.t, t)
     t_on_grid = basis.t[index]
     numeric = (kappa(t_on_grid + h) - kappa(t_on_grid - h)) / (2 * h)
+    speed = np.linalg.norm(derivative(points, t_on_grid, 1), axis=-1)
     np.testing.assert_allclose(samples.curvature_derivative[index], numeric, rtol=1e-4, atol=1e-8)
     np.testing.assert_allclose(
-        samples.curvature_derivative_ds[index], numeric / samples.speed[index], rtol=1e-4, atol=1e-8
+        samples.curvature_derivative_ds[index], numeric / speed, rtol=1e-4, atol=1e-8
     )
 
 
 def test_batched_equals_one_curve_at_a_time() -> None:
     rng = np.random.default_rng(5)
     swarm = rng.uniform(0, 160, (6, 8, 2))
-    batched = sample_curve(swarm, 257)
+    basis = BezierBasis.get(7, 257)
+    batched = basis.derivatives(swarm)
     for i, points in enumerate(swarm):
-        single = sample_curve(points, 257)
-        for name in ("points", "curvature", "curvature_derivative", "arc_length", "heading"):
-            np.testing.assert_array_equal(getattr(batched, name)[i], getattr(single, name))
+        np.testing.assert_array_equal(batched[:, i], basis.derivatives(points))
 
 
 def test_arc_length_of_a_straight_line_and_monotone() -> None:
     line = np.array([[0.0, 0.0], [10.0, 0.0], [20.0, 0.0], [30.0, 40.0]])
-    length = arc_length(line)
+    encoding = Curve.of("bezier", line).encoding()
+    length = encoding.arc_length(line, np.linspace(0, 1, 33))[-1]
     dense = np.linalg.norm(np.diff(evaluate(line, np.linspace(0, 1, 200001)), axis=0), axis=1).sum()
     assert length == pytest.approx(dense, rel=1e-9)
-    s = arc_length(line, np.linspace(0, 1, 50))
+    s = encoding.arc_length(line, np.linspace(0, 1, 50))
     assert s[0] == 0 and np.all(np.diff(s) > 0) and s[-1] == pytest.approx(length)
 
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from planner_core.geometry.bezier import BezierBasis, sample_curve
-from planner_core.geometry.curves import SampledCurve
+from planner_core.geometry.bezier import BezierBasis
+from planner_core.geometry.curves import Curve, CurveProfile, SampledCurve
 from planner_core.maps.grid import GridMap
 from planner_core.planning.cost import CostWeights, PathCost
 
@@ -36,18 +36,29 @@ def test_breakdown_terms_sum_to_total(paper_map: GridMap) -> None:
     np.testing.assert_allclose(b.penalty, 29 * b.infeasible_length)
 
 
+def _profiles(swarm: np.ndarray, samples: int) -> list[CurveProfile]:
+    """Each particle's curve profile, one curve at a time."""
+    return [Curve.of("bezier", points).encoding().profile(points, samples) for points in swarm]
+
+
 def test_terms_match_the_sampled_geometry(paper_map: GridMap) -> None:
     points = _swarm(1, 3)
     b = PathCost(paper_map, _bezier(6, 1001)).breakdown(points)
-    samples = sample_curve(points, 1001)
-    np.testing.assert_allclose(b.length, samples.arc_length[:, -1], rtol=1e-5)
-    np.testing.assert_allclose(b.max_curvature, np.abs(samples.curvature).max(axis=1), rtol=1e-12)
+    samples = _profiles(points, 1001)
+    np.testing.assert_allclose(b.length, [p.s[-1] for p in samples], rtol=1e-5)
     np.testing.assert_allclose(
-        b.max_curvature_derivative, np.abs(samples.curvature_derivative).max(axis=1), rtol=1e-10
+        b.max_curvature, [np.abs(p.curvature).max() for p in samples], rtol=1e-12
+    )
+    np.testing.assert_allclose(
+        b.max_curvature_derivative,
+        [np.abs(p.curvature_derivative).max() for p in samples],
+        rtol=1e-10,
     )
     ds = PathCost(paper_map, _bezier(6, 1001), curvature_derivative="ds").breakdown(points)
     np.testing.assert_allclose(
-        ds.max_curvature_derivative, np.abs(samples.curvature_derivative_ds).max(axis=1), rtol=1e-10
+        ds.max_curvature_derivative,
+        [np.abs(p.curvature_derivative_ds).max() for p in samples],
+        rtol=1e-10,
     )
 
 
@@ -110,8 +121,9 @@ def test_curvature_limit_steers_the_search(paper_map: GridMap) -> None:
     free = PathCost(paper_map, _bezier(6, 301)).breakdown(swarm)
     limit = float(np.median(free.max_curvature))
     limited = PathCost(paper_map, _bezier(6, 301), curvature_limit=limit).breakdown(swarm)
-    samples = sample_curve(swarm, 301)
-    tight = (np.abs(samples.curvature) > limit) * samples.speed
+    first = BezierBasis.get(6, 301).derivatives(swarm)[1]
+    curvature = np.array([p.curvature for p in _profiles(swarm, 301)])
+    tight = (np.abs(curvature) > limit) * np.hypot(first[..., 0], first[..., 1])
     weights = np.full(301, 1 / 300)
     weights[[0, -1]] /= 2
     np.testing.assert_allclose(limited.total - free.total, 29 * tight @ weights, rtol=1e-7)

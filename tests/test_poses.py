@@ -16,7 +16,8 @@ from planner_core.geometry.poses import along_arc_length, quaternion_yaw, yaw_qu
 from planner_core.maps.grid import BUILTIN_MAPS, GridMap
 from planner_core.planning import PlanningError, PlanSettings, plan
 from planner_core.planning.result import reversal_reason
-from planner_core.planning.search import ReversalPenalty, reversals
+from planner_core.planning.search import ReversalPenalty
+from planner_core.planning.verdict import turns_back
 
 CASES = BUILTIN_MAPS["paper_fig3"].cases
 ENDS = (EndCondition(0.3, 0.02), EndCondition(-2.0, -0.01))
@@ -211,6 +212,12 @@ def test_a_heading_into_a_wall_is_infeasible_and_says_why() -> None:
         assert away.feasible and away.status == "succeeded", method
 
 
+def _reversals(encoding: BezierCurve, points: np.ndarray) -> list[float]:
+    """Where the curve turns back, judged on its profile at 1001 samples (window 0.5)."""
+    profile = encoding.profile(points, 1001)
+    return turns_back(profile.t, profile.s, profile.heading, 0.5)
+
+
 def test_a_curve_that_turns_back_is_penalised_and_refused() -> None:
     """A cusp meets any heading (a step along it, then back): the search penalises it like a
     curve wholly inside obstacles, and the verdict refuses it and says where and why."""
@@ -222,8 +229,8 @@ def test_a_curve_that_turns_back_is_penalised_and_refused() -> None:
     penalty = ReversalPenalty(curve, 29.0)(np.stack([back, turn]))
     length = np.hypot(*(curve.matrix[256:512] @ back).T) @ curve.weights
     assert penalty[0] == pytest.approx(29.0 * length) and penalty[1] == 0.0
-    cusps = reversals(encoding, back, 1001, 0.5)
-    assert len(cusps) == 1 and 0.0 <= cusps[0] < 0.5 and not reversals(encoding, turn, 1001, 0.5)
+    cusps = _reversals(encoding, back)
+    assert len(cusps) == 1 and 0.0 <= cusps[0] < 0.5 and not _reversals(encoding, turn)
     settings = PlanSettings(start_heading=math.pi)
     reason = reversal_reason(encoding, cusps, settings)
     assert "turns back on itself" in reason and "the start heading" in reason
@@ -237,7 +244,7 @@ def test_a_hook_in_a_slow_stretch_is_a_turn_on_the_spot_too() -> None:
     encoding = BezierCurve(points[0], points[-1], 3, np.zeros((6, 2)))
     tangent = encoding.evaluate(points, np.linspace(0.0, 1.0, 1001), 1)
     assert not (np.einsum("ij,ij->i", tangent[:-1], tangent[1:]) < 0).any()
-    assert reversals(encoding, points, 1001, 0.5)
+    assert _reversals(encoding, points)
 
 
 def test_poses_every_resolution_of_arc_length_lie_on_the_curve() -> None:

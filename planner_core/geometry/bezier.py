@@ -1,4 +1,4 @@
-"""Bezier curves of any degree: basis, derivatives, curvature and arc length (paper Eqs. 1-5).
+"""Bezier curves of any degree: basis, derivatives and curvature (paper Eqs. 1-5).
 
 All functions are batched: control points have shape ``(..., n + 1, 2)`` and every result
 keeps the leading axes, so one call serves a whole swarm. The Bernstein basis is built by the
@@ -19,16 +19,11 @@ FloatArray = NDArray[np.float64]
 
 __all__ = [
     "BezierBasis",
-    "CurveSamples",
-    "arc_length",
     "bernstein",
     "curvature",
     "curvature_derivative",
-    "de_casteljau",
-    "derivative",
     "derivative_control_points",
     "evaluate",
-    "sample_curve",
 ]
 
 
@@ -69,20 +64,6 @@ def evaluate(control_points: ArrayLike, t: ArrayLike) -> FloatArray:
     return bernstein(points.shape[-2] - 1, t) @ points
 
 
-def derivative(control_points: ArrayLike, t: ArrayLike, order: int = 1) -> FloatArray:
-    """The ``order``-th derivative ``d^k P / dt^k`` at ``t``: shape ``(..., len(t), 2)``."""
-    hodograph = derivative_control_points(control_points, order)
-    return evaluate(hodograph, t)
-
-
-def de_casteljau(control_points: ArrayLike, t: float) -> FloatArray:
-    """Reference evaluation of one point by repeated linear interpolation (for tests)."""
-    points = np.array(control_points, dtype=np.float64)
-    while points.shape[-2] > 1:
-        points = (1.0 - t) * points[..., :-1, :] + t * points[..., 1:, :]
-    return points[..., 0, :]
-
-
 def curvature(first: FloatArray, second: FloatArray) -> FloatArray:
     """Signed curvature (Eq. 5) from ``P'`` and ``P''`` arrays of shape ``(..., 2)``."""
     cross = first[..., 0] * second[..., 1] - first[..., 1] * second[..., 0]
@@ -106,34 +87,6 @@ def curvature_derivative(first: FloatArray, second: FloatArray, third: FloatArra
     dot12 = x1 * x2 + y1 * y2
     with np.errstate(divide="ignore", invalid="ignore"):
         return (cross13 * speed_sq - 3.0 * cross12 * dot12) / speed_sq**2.5
-
-
-_GAUSS_NODES, _GAUSS_WEIGHTS = np.polynomial.legendre.leggauss(8)
-
-
-def arc_length(control_points: ArrayLike, t: ArrayLike | None = None) -> FloatArray:
-    """Arc length ``s(t) = int_0^t |P'(u)| du`` at the given (sorted) ``t``; total length if None.
-
-    Composite 8-point Gauss-Legendre on every interval between consecutive ``t`` values, so the
-    error is at round-off level for curves sampled at a few hundred points.
-    """
-    points = np.asarray(control_points, dtype=np.float64)
-    requested = None if t is None else np.asarray(t, dtype=np.float64).reshape(-1)
-    grid = np.linspace(0.0, 1.0, 33) if requested is None else requested
-    prepend = bool(grid[0] != 0.0)
-    if prepend:
-        grid = np.concatenate([[0.0], grid])
-    left, right = grid[:-1], grid[1:]
-    half = 0.5 * (right - left)
-    nodes = (0.5 * (left + right))[:, None] + half[:, None] * _GAUSS_NODES[None, :]
-    speed = np.linalg.norm(derivative(points, nodes.reshape(-1)), axis=-1)
-    speed = speed.reshape(points.shape[:-2] + nodes.shape)
-    pieces = (speed * _GAUSS_WEIGHTS).sum(axis=-1) * half
-    start = np.zeros(points.shape[:-2] + (1,))
-    cumulative = np.concatenate([start, np.cumsum(pieces, axis=-1)], axis=-1)
-    if requested is None:
-        return cumulative[..., -1]
-    return cumulative[..., 1:] if prepend else cumulative
 
 
 @dataclass(frozen=True)
@@ -180,47 +133,3 @@ class BezierBasis:
         stacked = self.matrix @ points
         shape = points.shape[:-2] + (4, self.samples, 2)
         return np.moveaxis(stacked.reshape(shape), -3, 0)
-
-
-@dataclass(frozen=True)
-class CurveSamples:
-    """A curve sampled at ``t``: positions, derivatives, heading, curvature and arc length.
-
-    Shapes are ``(..., M)`` for scalars and ``(..., M, 2)`` for vectors.
-    """
-
-    t: FloatArray
-    points: FloatArray
-    first: FloatArray
-    second: FloatArray
-    third: FloatArray
-    speed: FloatArray
-    heading: FloatArray
-    curvature: FloatArray
-    curvature_derivative: FloatArray
-    curvature_derivative_ds: FloatArray
-    arc_length: FloatArray
-
-
-def sample_curve(control_points: ArrayLike, samples: int = 1001) -> CurveSamples:
-    """Sample a curve (or a batch) at ``samples`` uniform t values with all derived profiles."""
-    points = np.asarray(control_points, dtype=np.float64)
-    basis = BezierBasis.get(points.shape[-2] - 1, samples)
-    position, first, second, third = basis.derivatives(points)
-    speed = np.hypot(first[..., 0], first[..., 1])
-    kappa_dt = curvature_derivative(first, second, third)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        kappa_ds = kappa_dt / speed
-    return CurveSamples(
-        t=basis.t,
-        points=position,
-        first=first,
-        second=second,
-        third=third,
-        speed=speed,
-        heading=np.arctan2(first[..., 1], first[..., 0]),
-        curvature=curvature(first, second),
-        curvature_derivative=kappa_dt,
-        curvature_derivative_ds=kappa_ds,
-        arc_length=arc_length(points, basis.t),
-    )

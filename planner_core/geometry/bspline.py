@@ -20,6 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import BSpline
 
 from planner_core.geometry.bezier import bernstein
+from planner_core.geometry.polyline import arc_lengths
 
 __all__ = ["basis_matrix", "bezier_piece_matrix", "clamped_knots", "control_parameters"]
 
@@ -28,9 +29,7 @@ FloatArray = NDArray[np.float64]
 
 def control_parameters(control_points: ArrayLike) -> FloatArray:
     """Parameters in [0, 1] of the control points by the chord length of their polygon."""
-    points = np.asarray(control_points, dtype=np.float64)
-    legs = np.linalg.norm(np.diff(points, axis=0), axis=1)
-    cumulative = np.concatenate([[0.0], np.cumsum(legs)])
+    cumulative = arc_lengths(control_points)
     return cumulative / max(float(cumulative[-1]), 1e-300)
 
 

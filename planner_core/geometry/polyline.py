@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["arc_lengths", "length", "points_along"]
+__all__ = ["arc_lengths", "length", "points_along", "turn_cosines"]
 
 FloatArray = NDArray[np.float64]
 
@@ -31,3 +31,10 @@ def points_along(points: ArrayLike, s: ArrayLike) -> FloatArray:
     return np.stack(
         [np.interp(where, along, vertices[:, 0]), np.interp(where, along, vertices[:, 1])], axis=-1
     )
+
+
+def turn_cosines(points: ArrayLike) -> FloatArray:
+    """``(N - 2,)``: the cosine of the turn at each inner vertex (1 straight on, -1 back)."""
+    legs = np.diff(np.asarray(points, dtype=np.float64), axis=0)
+    directions = legs / np.maximum(np.linalg.norm(legs, axis=1), 1e-300)[:, None]
+    return np.clip((directions[:-1] * directions[1:]).sum(axis=1), -1.0, 1.0)

@@ -48,6 +48,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from threadpoolctl import ThreadpoolController
 
+from planner_core.geometry import polyline
 from planner_core.geometry.curves import (
     Encoding,
 )
@@ -59,16 +60,10 @@ from planner_core.optimize import IterationInfo, OptimizeResult
 from planner_core.planning.methods import CURVE_METHODS, METHODS, AttemptContext, CurveMethod
 from planner_core.planning.methods.base import noisy_copies
 from planner_core.planning.result import AttemptReport, PlanResult, PlanStatus, assemble
-from planner_core.planning.search import (
-    Attempt,
-    exact_check,
-    moves_forward,
-    objective,
-    search,
-    within_limit,
-)
+from planner_core.planning.search import Attempt, objective, search
 from planner_core.planning.settings import NoPathError, PlanSettings
 from planner_core.planning.validation import check_settings, validate_endpoints
+from planner_core.planning.verdict import judge
 
 __all__ = ["PlanProgress", "first_encoding", "plan", "replan"]
 
@@ -277,7 +272,7 @@ def _report(outcome: Attempt, penalty_ratio: float, continued: bool = False) -> 
         len(outcome.encoding.breaks) - 1,
         penalty_ratio,
         float(result.fun),
-        outcome.searched.feasible,
+        outcome.searched.check.feasible,
         result.nit,
         result.status,
         result.elapsed_s,
@@ -309,7 +304,7 @@ def _continue(
     if t >= 1.0:
         return None
     tail = previous.tail(points, t)
-    length = float(np.linalg.norm(np.diff(tail.points, axis=0), axis=1).sum())
+    length = polyline.length(tail.points)
     if length < MIN_TAIL_CELLS * grid.cell_size:
         return None
     context = _context(grid, start, goal, None, settings, length)
@@ -321,12 +316,8 @@ def _continue(
     samples = settings.search_samples or method.search_samples(encoding, context)
     cost = objective(encoding, samples, settings, grid, settings.weights.penalty_ratio)
     algorithm = method.algorithm(settings)
-    check = exact_check(grid, encoding, centre, settings)
-    if (
-        check.feasible
-        and moves_forward(encoding, centre, grid)
-        and within_limit(encoding, centre, settings)
-    ):
+    verdict = judge(grid, encoding, centre, settings)
+    if verdict.acceptable:
         value = float(cost(centre[None])[0])
         kept = OptimizeResult(
             x=centre,
@@ -339,7 +330,7 @@ def _continue(
             message="the remaining part is feasible: kept as it is",
             elapsed_s=time.perf_counter() - began,
         )
-        outcome = Attempt(encoding, kept, centre, check, centre, check, True)
+        outcome = Attempt(encoding, kept, centre, verdict, centre, verdict)
     else:
         rng = np.random.default_rng(child)
         lower, upper = encoding.bounds[:, 0], encoding.bounds[:, 1]

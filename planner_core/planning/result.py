@@ -20,7 +20,7 @@ from planner_core.maps.collision import CurveCheck, clearance
 from planner_core.maps.grid import GridMap
 from planner_core.planning.cost import PathCost
 from planner_core.planning.methods import AttemptContext
-from planner_core.planning.search import OUTPUT_SPACING_CELLS, Attempt, turns_back
+from planner_core.planning.search import Attempt
 from planner_core.planning.settings import PlanSettings
 
 __all__ = ["AttemptReport", "PlanResult", "PlanStatus", "assemble"]
@@ -119,14 +119,6 @@ class PlanResult:
         return Curve.of(self.method, self.control_points, self.knots)
 
 
-def _output_samples(settings: PlanSettings, grid: GridMap, length: float) -> int:
-    """The requested count, or 1001 and at least one sample per half cell of path."""
-    if settings.samples is not None:
-        return settings.samples
-    dense = math.ceil(length / (OUTPUT_SPACING_CELLS * grid.cell_size)) + 1
-    return int(min(MAX_OUTPUT_SAMPLES, max(1001, dense)))
-
-
 def assemble(
     grid: GridMap,
     planning_grid: GridMap,
@@ -138,15 +130,17 @@ def assemble(
     started: float,
     stop_reason: PlanStatus | None,
 ) -> PlanResult:
-    encoding, result, check = outcome.encoding, outcome.result, outcome.check
+    encoding, result, verdict = outcome.encoding, outcome.result, outcome.verdict
+    check, profile, within, reversals = (
+        verdict.check,
+        verdict.profile,
+        verdict.within,
+        verdict.reversals,
+    )
     points = encoding.control_points(outcome.positions)
-    knots = np.unique(np.concatenate([encoding.breaks, np.linspace(0.0, 1.0, 33)]))
-    length = float(encoding.arc_length(points, knots)[-1])
-    samples = encoding.profile_samples(_output_samples(settings, planning_grid, length))
-    profile = encoding.profile(points, samples)
     final_cost = PathCost(
         planning_grid,
-        encoding.sampled(samples),
+        encoding.sampled(verdict.samples),
         settings.weights,
         0.0,
         settings.curvature_derivative,
@@ -168,19 +162,13 @@ def assemble(
     }
     cost["infeasible_samples"] = int(breakdown.infeasible_samples)
     max_kappa = float(np.max(np.abs(profile.curvature)))
-    within = settings.max_curvature is None or max_kappa <= settings.max_curvature
-    reversals: list[float] = []
-    if encoding.layout.constrained:
-        window = OUTPUT_SPACING_CELLS * planning_grid.cell_size
-        reversals = turns_back(profile.t, profile.s, profile.heading, window)
     if not check.feasible:
         min_clearance = 0.0
     elif planning_grid is grid:
         min_clearance = check.min_clearance  # already measured on the same map
     else:
         min_clearance = clearance(grid, profile.points)
-    acceptable = check.feasible and within and not reversals
-    status: PlanStatus = stop_reason or ("succeeded" if acceptable else "infeasible")
+    status: PlanStatus = stop_reason or ("succeeded" if verdict.acceptable else "infeasible")
     pieces = encoding.segments(points)
     jumps = (None, None) if pieces is None else joint_jumps(pieces)
     notes = list(context.notes)

@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 
 from planner_core.geometry.curves import FREE_ENDS, Curve, Encoding
 from planner_core.geometry.ends import EndCondition
+from planner_core.geometry.polyline import arc_lengths, length
 from planner_core.maps.grid import GridMap
 from planner_core.maps.route import Route
 from planner_core.planning.search import Attempt
@@ -70,7 +71,7 @@ class AttemptContext:
         """The route's length, or the continued tail's (``tail_length``) without a route."""
         if self.route is None:
             return self.tail_length
-        return float(np.linalg.norm(np.diff(self.route.polyline, axis=0), axis=1).sum())
+        return length(self.route.polyline)
 
     @property
     def floor(self) -> float:
@@ -206,8 +207,7 @@ def moved(points: FloatArray, context: AttemptContext) -> FloatArray:
     knot span; with the robot on the path the offset, and the change, is nothing.
     """
     moved = np.array(points, dtype=np.float64)
-    legs = np.linalg.norm(np.diff(moved, axis=0), axis=1)
-    along = np.concatenate([[0.0], np.cumsum(legs)])
+    along = arc_lengths(moved)
     reach = min(BLEND_CELLS * context.grid.cell_size, 0.5 * float(along[-1]))
     for offset, distance in (
         (context.start - moved[0], along),

@@ -56,8 +56,8 @@ class CompositeMethod(CurveMethod):
     def encoding(self, context: AttemptContext, attempt: int, previous: Attempt | None) -> Encoding:
         if previous is not None and isinstance(previous.encoding, CompositeEncoding):
             sizes = previous.encoding.sizes
-            if not previous.searched.feasible:
-                sizes = tighten(previous.encoding, previous.searched.violations, context)
+            if not previous.searched.check.feasible:
+                sizes = tighten(previous.encoding, previous.searched.check.violations, context)
         else:
             sizes = corner_sizes(context)
         encoding = control_polygon(context, sizes)

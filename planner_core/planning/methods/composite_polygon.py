@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 from planner_core.geometry.bspline import clamped_knots, control_parameters
 from planner_core.geometry.curves import COMPOSITE_DEGREE, FREE_ENDS, CompositeCurve, Encoding
 from planner_core.geometry.ends import EndCondition
+from planner_core.geometry.polyline import arc_lengths, points_along, turn_cosines
 from planner_core.maps.collision import CurveCheck, check_pieces, point_clearances
 from planner_core.planning.methods.base import AttemptContext
 
@@ -109,8 +110,7 @@ def check_polygon(
 
 def route_arc(context: AttemptContext) -> FloatArray:
     """Arc length along the route polyline at each of its vertices."""
-    legs = np.linalg.norm(np.diff(context.path.polyline, axis=0), axis=1)
-    return np.concatenate([[0.0], np.cumsum(legs)])
+    return arc_lengths(context.path.polyline)
 
 
 def corner_sizes(context: AttemptContext) -> FloatArray:
@@ -120,9 +120,7 @@ def corner_sizes(context: AttemptContext) -> FloatArray:
     sizes = np.full(len(vertices), MAX_SPACING_CELLS * size)
     if len(vertices) < 3:
         return sizes
-    legs = np.diff(vertices, axis=0)
-    directions = legs / np.maximum(np.linalg.norm(legs, axis=1), 1e-300)[:, None]
-    cosine = np.clip((directions[:-1] * directions[1:]).sum(axis=1), -1.0, 1.0)
+    cosine = turn_cosines(vertices)
     sine = np.maximum(np.sin(0.5 * np.arccos(cosine)), 1e-3)
     room = point_clearances(context.grid, vertices[1:-1])
     fit = CORNER_SAFETY * room / (CORNER_CUT * sine)
@@ -164,10 +162,7 @@ def control_polygon(context: AttemptContext, sizes: FloatArray) -> CompositeEnco
     size = context.grid.cell_size
     arc = route_arc(context)
     length = float(arc[-1])
-    legs = np.diff(vertices, axis=0)
-    directions = legs / np.maximum(np.linalg.norm(legs, axis=1), 1e-300)[:, None]
-    cosine = np.clip((directions[:-1] * directions[1:]).sum(axis=1), -1.0, 1.0)
-    sharp = arc[1:-1][np.arccos(cosine) > SHARP_TURN]
+    sharp = arc[1:-1][np.arccos(turn_cosines(vertices)) > SHARP_TURN]
     stretch = 1.0
     while True:
         longest = LEG_SPACING_CELLS * size * stretch
@@ -188,9 +183,7 @@ def control_polygon(context: AttemptContext, sizes: FloatArray) -> CompositeEnco
     anchor = np.array(stations)
     if anchor.size < 6:
         anchor = np.linspace(0.0, length, 6)
-    polygon = np.stack(
-        [np.interp(anchor, arc, vertices[:, 0]), np.interp(anchor, arc, vertices[:, 1])], axis=-1
-    )
+    polygon = points_along(vertices, anchor)
     polygon[0], polygon[-1] = context.start, context.goal
     room = point_clearances(context.grid, polygon[1:-1])
     half_box = np.repeat(np.clip(room, size, BOX_CELLS * size), 2)

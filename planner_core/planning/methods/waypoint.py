@@ -10,6 +10,7 @@ from numpy.typing import NDArray
 
 from planner_core.geometry.bezier import evaluate
 from planner_core.geometry.curves import BezierCurve, CubicSegments, Encoding
+from planner_core.geometry.polyline import arc_lengths, length
 from planner_core.planning.methods.base import AttemptContext, CurveMethod, map_bounds, noisy_copies
 
 __all__ = ["WayPointMethod"]
@@ -21,11 +22,9 @@ WAYPOINT_SEARCH_SAMPLES = 256
 def _polyline_samples(polyline: FloatArray, count: int = 200) -> tuple[FloatArray, FloatArray]:
     """``count`` points evenly spaced by arc length along a polyline, with their fractions."""
     t = np.linspace(0.0, 1.0, count)
-    legs = np.linalg.norm(np.diff(polyline, axis=0), axis=1)
-    cumulative = np.concatenate([[0.0], np.cumsum(legs)]) / max(legs.sum(), 1e-300)
+    fraction = arc_lengths(polyline) / max(length(polyline), 1e-300)
     points = np.stack(
-        [np.interp(t, cumulative, polyline[:, 0]), np.interp(t, cumulative, polyline[:, 1])],
-        axis=-1,
+        [np.interp(t, fraction, polyline[:, 0]), np.interp(t, fraction, polyline[:, 1])], axis=-1
     )
     return points, t
 
