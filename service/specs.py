@@ -11,9 +11,11 @@ second time.
 
 PlanSettings (and BenchmarkSpec) are serialised from their dataclass fields with pydantic,
 nested dataclasses such as ``CostWeights`` included, so fields planner_core adds flow through
-unlisted. Reading checks that the JSON re-encodes to itself, so a spec written by another
-version with fields this one does not know fails with :class:`SpecError` instead of running
-with settings quietly dropped.
+unlisted. Reading checks that every field of the JSON re-encodes to itself, so a spec written
+by another version with fields this one does not know fails with :class:`SpecError` instead
+of running with settings quietly dropped; a field the spec lacks (one added since it was
+stored) takes its default, and fields renamed since its version are read under their new
+names (:data:`RENAMED`).
 """
 
 from __future__ import annotations
@@ -28,7 +30,10 @@ from planner_core.contract import KinematicsOptions
 from planner_core.optimize.suite import CellSpec, suite_cells
 from planner_core.planning import PlanSettings
 
-VERSION = 1
+VERSION = 2
+RENAMED = {1: {"control_points": "control_point_count", "max_curvature": "curvature_limit"}}
+"""PlanSettings fields renamed since a spec version: a stored spec of that version is read with
+its fields under their new names."""
 
 
 class SpecError(ValueError):
@@ -40,9 +45,16 @@ def _read(adapter: TypeAdapter[Any], data: Any, what: str) -> Any:
         value = adapter.validate_python(data)
     except ValueError as exc:
         raise SpecError(f"unreadable {what}: {exc}") from exc
-    if adapter.dump_python(value, mode="json") != data:
+    if _written(adapter.dump_python(value, mode="json"), data) != data:
         raise SpecError(f"{what} has fields this version does not read: {sorted(data)}")
     return value
+
+
+def _written(dumped: Any, data: Any) -> Any:
+    """``dumped`` restricted to the fields ``data`` has (nested dicts too)."""
+    if isinstance(dumped, dict) and isinstance(data, dict):
+        return {key: _written(dumped[key], data[key]) for key in data if key in dumped}
+    return dumped
 
 
 _SETTINGS: TypeAdapter[PlanSettings] = TypeAdapter(PlanSettings)
@@ -61,11 +73,17 @@ def settings_from_json(data: dict[str, Any]) -> PlanSettings:
 
 
 def _check_version(data: dict[str, Any], kind: str) -> None:
-    if data.get("version") != VERSION or data.get("kind") != kind:
+    if data.get("version") not in (VERSION, *RENAMED) or data.get("kind") != kind:
         raise SpecError(
             f"job spec of version {data.get('version')!r} and kind {data.get('kind')!r}; "
             f"this service reads version {VERSION} {kind} specs"
         )
+
+
+def _renamed(settings: dict[str, Any], version: int) -> dict[str, Any]:
+    """A stored spec's settings with the fields renamed since its version under new names."""
+    names = RENAMED.get(version, {})
+    return {names.get(key, key): value for key, value in settings.items()}
 
 
 @dataclass(frozen=True)
@@ -103,7 +121,7 @@ class PlanSpec:
                 map={str(k): str(v) for k, v in data["map"].items()},
                 start=(float(data["start"][0]), float(data["start"][1])),
                 goal=(float(data["goal"][0]), float(data["goal"][1])),
-                settings=settings_from_json(data["settings"]),
+                settings=settings_from_json(_renamed(data["settings"], data["version"])),
                 kinematics=None if kinematics is None else KinematicsOptions(**kinematics),
             )
         except (KeyError, IndexError, TypeError, ValueError) as exc:

@@ -160,7 +160,7 @@ def test_whole_request_with_settings(tmp_path: Path, capsys: pytest.CaptureFixtu
     )
     result = _result(out)
     assert code == (0 if result.feasible else 1)
-    assert result.attempts[0].control_points == 9 and len(result.path.x) == 301
+    assert result.attempts[0].control_point_count == 9 and len(result.path.x) == 301
     assert result.seed == 4 and result.wheels is not None and len(result.wheels.speed) == 301
 
 

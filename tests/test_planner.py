@@ -95,7 +95,7 @@ def test_one_bezier_curve_cannot_follow_a_winding_corridor() -> None:
     result = plan(grid, (1.5, 1.5), (1.5, 7.5), settings)
     assert result.status == "infeasible" and not result.feasible
     assert result.violations and len(result.attempts) == 2
-    assert [a.control_points for a in result.attempts] == [7, 9]
+    assert [a.control_point_count for a in result.attempts] == [7, 9]
     assert "collides" in result.message
 
 
@@ -210,7 +210,7 @@ def test_bad_endpoints_say_which(paper_map: GridMap, start, goal, field: str, te
 @pytest.mark.parametrize(
     ("override", "field"),
     [
-        ({"control_points": 2}, "control_points"),
+        ({"control_point_count": 2}, "control_point_count"),
         ({"clearance": 6.0}, "clearance"),
         ({"algorithm": "nope"}, "algorithm"),
         ({"algorithm_options": {"x": 1}}, "algorithm_options"),
@@ -263,9 +263,11 @@ def test_max_curvature_limit_is_honoured_or_reported(paper_map: GridMap) -> None
     start, goal = CASES["I"]
     free = plan(paper_map, start, goal, PlanSettings(seed=1, method="bezier"))
     limit = 1.5 * free.max_curvature
-    kept = plan(paper_map, start, goal, PlanSettings(seed=2, method="bezier", max_curvature=limit))
+    kept = plan(
+        paper_map, start, goal, PlanSettings(seed=2, method="bezier", curvature_limit=limit)
+    )
     assert kept.feasible and kept.within_curvature_limit and kept.max_curvature <= limit
-    impossible = PlanSettings(seed=1, method="bezier", max_curvature=1e-4, max_attempts=1)
+    impossible = PlanSettings(seed=1, method="bezier", curvature_limit=1e-4, max_attempts=1)
     result = plan(paper_map, start, goal, impossible)
     assert result.status == "infeasible"
     assert not (result.feasible and result.within_curvature_limit)

@@ -97,10 +97,10 @@ def test_end_conditions_that_cannot_be_met_say_which() -> None:
         (
             {
                 "method": "bezier",
-                "control_points": 5,
+                "control_point_count": 5,
                 **{f"{e}_{p}": 0.1 for e in ("start", "goal") for p in ("heading", "curvature")},
             },
-            "control_points",
+            "control_point_count",
         ),
         (
             {"method": "cubic_segments", "waypoints": 1, "start_heading": 0.0, "goal_heading": 0.0},

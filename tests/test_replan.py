@@ -102,7 +102,7 @@ def test_the_continuation_starts_from_the_previous_curve_exactly(
     settings = PlanSettings(start_heading=pose.heading, start_curvature=pose.curvature)
     context = AttemptContext(
         grid=paper_map, start=np.array(pose.xy), goal=np.array(goal, dtype=float), route=None,
-        control_points=7, waypoints=5, degree_step=2, max_control_points=25, max_pieces=64,
+        control_point_count=7, waypoints=5, degree_step=2, max_control_points=25, max_pieces=64,
         bounds_margin=None, warm_start=None, tolerance=1e-6, ends=settings.ends,
     )  # fmt: skip
     previous_curve = previous.curve.encoding()

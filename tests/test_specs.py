@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import fields, replace
+from pathlib import Path
 
 import pytest
 
@@ -12,6 +13,7 @@ from planner_core.optimize.suite import suite_cells
 from planner_core.planning import PlanSettings
 from planner_core.planning.cost import CostWeights
 from service.specs import (
+    VERSION,
     BenchmarkSpec,
     PlanSpec,
     SpecError,
@@ -29,7 +31,7 @@ SETTINGS = [
         algorithm_options={"inertia": 0.5},
         weights=CostWeights(length=2.0, penalty_ratio=90.0),
         initial_control_points=((0.0, 0.0), (1.5, 2.25), (3.0, 4.0)),
-        max_curvature=0.2,
+        curvature_limit=0.2,
         time_budget_s=1.5,
         seed=2**63 - 1,
     ),
@@ -96,3 +98,18 @@ def test_benchmark_spec_round_trip_cells_and_estimate() -> None:
     assert spec.estimated_s(workers=1, rate=1000.0) == 2 * 30_000 / 1000.0
     with pytest.raises(SpecError):
         BenchmarkSpec.from_json({**stored, "restarts": 2})
+
+
+def test_a_version_1_spec_is_read_under_the_renamed_fields() -> None:
+    """A plan spec stored by version 1 (``control_points`` and ``max_curvature`` in its
+    settings, none of the fields added since) reads as the same plan."""
+    stored = json.loads((Path(__file__).parent / "data" / "plan_spec_v1.json").read_text())
+    assert stored["version"] == 1 and "control_points" in stored["settings"]
+    spec = PlanSpec.from_json(stored)
+    assert spec.settings.control_point_count == 9 and spec.settings.curvature_limit == 0.05
+    assert spec.settings.start_heading == 0.5 and spec.settings.iterations == 30
+    assert spec.to_json()["version"] == VERSION
+    assert PlanSpec.from_json(spec.to_json()) == spec
+    unknown = {**stored, "settings": {**stored["settings"], "turbo": True}}
+    with pytest.raises(SpecError, match="fields this version does not read"):
+        PlanSpec.from_json(unknown)

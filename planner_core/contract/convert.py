@@ -153,12 +153,12 @@ def plan_settings(request: PlanRequest) -> PlanSettings:
         weights["length_scale"] = base.weights.length_scale
     overrides: dict[str, Any] = {
         "method": method,
-        "control_points": curve.control_points,
+        "control_point_count": curve.control_points,
         "waypoints": curve.waypoints,
         "max_pieces": curve.max_pieces,
         "samples": curve.samples,
         "curvature_derivative": curve.curvature_derivative,
-        "max_curvature": curve.max_curvature,
+        "curvature_limit": curve.max_curvature,
         "swarm_size": opt.swarm_size,
         "iterations": opt.iterations,
         "algorithm": opt.algorithm,
@@ -190,8 +190,10 @@ def plan_settings(request: PlanRequest) -> PlanSettings:
     return replace(base, **overrides)
 
 
+_REQUEST_NAMES = {"control_point_count": "control_points", "curvature_limit": "max_curvature"}
 _FIELD_GROUPS = {
     "control_points": "curve",
+    "max_curvature": "curve",
     "waypoints": "curve",
     "samples": "curve",
     "search_samples": "curve",
@@ -215,6 +217,7 @@ _POSE_FIELDS = {
 
 def _settings_field(name: str) -> str:
     """The request field of a PlanSettings name, as the API names it."""
+    name = _REQUEST_NAMES.get(name, name)
     if name in ("start", "goal", "warm_start"):
         return f"body.{name}"
     if name in _POSE_FIELDS:
@@ -237,7 +240,7 @@ def prepare_plan(
     requested = METHODS[settings.method].control_point_count(settings)
     if requested is not None and requested > cap:
         raise RequestError(
-            f"curve.control_points {settings.control_points} is over the limit of {cap}",
+            f"curve.control_points {settings.control_point_count} is over the limit of {cap}",
             "body.curve.control_points",
             limit=f"max_control_points={cap}",
         )

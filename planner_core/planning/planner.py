@@ -251,7 +251,7 @@ def _context(
         start=start,
         goal=goal,
         route=found,
-        control_points=settings.control_points,
+        control_point_count=settings.control_point_count,
         waypoints=settings.waypoints,
         degree_step=settings.degree_step,
         max_control_points=settings.max_control_points,

@@ -37,13 +37,13 @@ ENDS = ("start", "goal")
 class AttemptReport:
     """One optimiser run of a plan; ``cost`` is its best search cost, with its own penalty.
 
-    ``control_points`` is K of the attempt's curve (the way points plus the ends for cubic
+    ``control_point_count`` is K of the attempt's curve (the way points plus the ends for cubic
     segments), ``pieces`` its Bezier pieces; ``continued``: the run refined a previous
     curve's remaining part (``warm_start``).
     """
 
     method: str
-    control_points: int
+    control_point_count: int
     pieces: int
     penalty_ratio: float
     cost: float
@@ -302,7 +302,7 @@ def _message(
     notes: list[str],
 ) -> str:
     tried = ", ".join(
-        f"{r.method} {r.control_points} points: {'feasible' if r.feasible else 'infeasible'}"
+        f"{r.method} {r.control_point_count} points: {'feasible' if r.feasible else 'infeasible'}"
         for r in reports
     )
     extra = "".join(f"; {note}" for note in notes)
@@ -326,5 +326,5 @@ def _message(
             f"collides at {where}{extra}"
         )
     if not within:
-        return f"best curve exceeds max_curvature {settings.max_curvature} ({tried}){extra}"
+        return f"best curve exceeds max_curvature {settings.curvature_limit} ({tried}){extra}"
     return f"no curve without a reversal found in {len(reports)} attempt(s) ({tried}){extra}"

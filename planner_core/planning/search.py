@@ -63,7 +63,7 @@ def objective(
         settings.clearance_for(grid),
         settings.curvature_derivative,
         np.float32 if settings.search_precision == "single" else np.float64,
-        settings.max_curvature,
+        settings.curvature_limit,
     )
     reversal = ReversalPenalty(cost.curve, (ratio - 1.0) * settings.weights.length)
 

@@ -42,7 +42,7 @@ class PlanSettings:
     Attributes:
         method: ``"auto"``, ``"bezier"`` (the paper's single curve), ``"composite"`` (C4
             quintic pieces) or ``"cubic_segments"`` (the paper's comparison method [26]).
-        control_points: n + 1 of the single Bezier curve's first attempt (paper: 7).
+        control_point_count: n + 1 of the single Bezier curve's first attempt (paper: 7).
         waypoints: way points of the cubic-segments method.
         max_pieces: most quintic pieces of a composite curve.
         swarm_size, iterations: S and kmax (paper: 50 and 100).
@@ -75,7 +75,7 @@ class PlanSettings:
         max_control_points: cap on the control points of a single curve.
         initial_control_points: a warm start (e.g. the previous plan), fitted to each
             attempt's curve with the new endpoints, seeding a quarter of the swarm.
-        max_curvature: optional limit on max |kappa| (1 / minimum turning radius): the search
+        curvature_limit: optional limit on max |kappa| (1 / minimum turning radius): the search
             is steered below it and the result says whether it holds.
         inflation_radius: robot radius; cells within it of an obstacle are blocked.
         time_budget_s: stop with the best curve so far after this many seconds.
@@ -94,7 +94,7 @@ class PlanSettings:
     """
 
     method: MethodName = "auto"
-    control_points: int = 7
+    control_point_count: int = 7
     waypoints: int = 5
     max_pieces: int = 64
     swarm_size: int = 50
@@ -117,7 +117,7 @@ class PlanSettings:
     penalty_growth: float = 3.0
     max_control_points: int = 25
     initial_control_points: tuple[tuple[float, float], ...] | None = None
-    max_curvature: float | None = None
+    curvature_limit: float | None = None
     inflation_radius: float = 0.0
     time_budget_s: float | None = None
     seed: int | None = None

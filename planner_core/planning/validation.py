@@ -50,8 +50,8 @@ def check_settings(settings: PlanSettings, grid: GridMap) -> None:
     checks = [
         (settings.method in METHODS, "method", f"one of {list(METHODS)}"),
         (
-            3 <= settings.control_points <= settings.max_control_points,
-            "control_points",
+            3 <= settings.control_point_count <= settings.max_control_points,
+            "control_point_count",
             f"between 3 and max_control_points ({settings.max_control_points})",
         ),
         (1 <= settings.waypoints <= 50, "waypoints", "between 1 and 50"),

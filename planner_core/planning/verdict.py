@@ -51,7 +51,7 @@ def judge(
     length = float(encoding.arc_length(points, knots)[-1])
     samples = encoding.profile_samples(output_samples(settings, grid, length))
     profile = encoding.profile(points, samples)
-    limit = settings.max_curvature
+    limit = settings.curvature_limit
     within = limit is None or float(np.max(np.abs(profile.curvature))) <= limit
     reversals: list[float] = []
     if encoding.layout.constrained:

@@ -35,7 +35,7 @@ class AutoMethod:
     def schedule(self, settings: PlanSettings, route: Route) -> list[tuple[CurveMethod, int]]:
         composite = (self.composite, settings.max_attempts)
         turns = len(route.polyline) - 2
-        if turns <= settings.control_points:
+        if turns <= settings.control_point_count:
             return [(self.single, min(AUTO_BEZIER_ATTEMPTS, settings.max_attempts)), composite]
         return [composite]
 

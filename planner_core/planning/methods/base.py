@@ -54,7 +54,7 @@ class AttemptContext:
     start: FloatArray
     goal: FloatArray
     route: Route | None
-    control_points: int
+    control_point_count: int
     waypoints: int
     degree_step: int
     max_control_points: int

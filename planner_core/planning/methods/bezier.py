@@ -39,21 +39,21 @@ class BezierMethod(WayPointMethod):
     def check(self, settings: PlanSettings) -> None:
         """The curve needs an inner control point for each scalar the end conditions fix."""
         fixed = fixed_scalars(settings.ends)
-        if settings.control_points - 2 < fixed:
+        if settings.control_point_count - 2 < fixed:
             raise PlanningError(
-                f"control_points must be at least {fixed + 2} for the end conditions, which fix "
-                f"{fixed} inner control points; got {settings.control_points}",
-                "control_points",
+                f"control_point_count must be at least {fixed + 2} for the end conditions, which "
+                f"fix {fixed} inner control points; got {settings.control_point_count}",
+                "control_point_count",
             )
 
     def search_size(self, settings: PlanSettings) -> int:
         return settings.search_samples or WAYPOINT_SEARCH_SAMPLES
 
     def control_point_count(self, settings: PlanSettings) -> int | None:
-        return settings.control_points
+        return settings.control_point_count
 
     def encoding(self, context: AttemptContext, attempt: int, previous: Attempt | None) -> Encoding:
-        points = context.control_points + attempt * context.degree_step
+        points = context.control_point_count + attempt * context.degree_step
         return self._encoding(context, min(points, context.max_control_points) - 2)
 
     def _inner_guess(self, encoding: Encoding, target: FloatArray, t: FloatArray) -> FloatArray:
