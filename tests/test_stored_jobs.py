@@ -1,5 +1,6 @@
-"""Jobs the database already holds: rows written in today's format are read and run as a
-fresh request is, and a job is sent as it is stored (the response model adds no field)."""
+"""Jobs the database already holds: rows written before the layered redesign (job spec
+version 1) are read and run as a fresh request is, and a job is sent as it is stored (the
+response model adds no field)."""
 
 from __future__ import annotations
 
@@ -27,7 +28,8 @@ BENCHMARK = {
     "repetitions": 2,
     "seed": 3,
 }
-# The job specs of PLAN and BENCHMARK exactly as the store holds them (jobs.request).
+# The job specs of PLAN and BENCHMARK exactly as the store held them (jobs.request) before the
+# layered redesign renamed settings fields (spec version 1).
 PLAN_SPEC = (
     '{"version": 1, "kind": "plan", "map": {"builtin": "paper_fig3"}, "start": [5.0, 5.0], '
     '"goal": [155.0, 155.0], "settings": {"method": "auto", "control_points": 7, '
@@ -50,8 +52,8 @@ BENCHMARK_SPEC = (
     '"seed": 3, "options": {}}'
 )
 PLAN_ID, BENCHMARK_ID, OLD_ID = "a" * 32, "b" * 32, "c" * 32
-# A result in a shape the PlanResult model does not read (as an earlier version might have
-# written it): it is sent as stored, not refused.
+# A result in a shape the PlanResult model does not read, as results stored before a field was
+# renamed are (AttemptReport.control_points, now control_point_count): sent as stored.
 OLD_RESULT = {"status": "succeeded", "control_points": [[5.0, 5.0], [155.0, 155.0]]}
 
 
