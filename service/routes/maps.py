@@ -7,18 +7,16 @@ from typing import Annotated, Any, Literal
 from fastapi import APIRouter, Depends, Path, Query, Request, Response
 from fastapi.concurrency import run_in_threadpool
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import JSONResponse
 from pydantic import TypeAdapter, ValidationError
 from starlette.datastructures import UploadFile
 
-from planner_core.contract.schema import RequestError, build_map
-from planner_core.maps.grid import BUILTIN_MAPS, BuiltinMap, GridMap, MapError
+from planner_core.contract import RequestError, build_map
+from planner_core.maps import BUILTIN_MAPS, BuiltinMap, GridMap, MapError
 from service.convert import problem
 from service.deps import CatalogueDep, SettingsDep, StoreDep, require_api_key
-from service.maps import EncodedGrid, png_size, preview_png
+from service.grid_codec import EncodedGrid, png_size, preview_png
 from service.models import MapInfo, MapUpload
-from service.problems import ProblemError
-from service.routes.jobs import problem_doc
+from service.problems import ProblemError, problem_doc
 from service.settings import Settings
 from service.store import MapRecord, MapStoreFull
 
@@ -27,8 +25,8 @@ router = APIRouter(
     tags=["maps"],
     dependencies=[Depends(require_api_key)],
     responses={
-        401: problem_doc(401, "missing or wrong API key"),
-        422: problem_doc(422, "invalid request; invalid_params names the fields"),
+        401: problem_doc("missing or wrong API key"),
+        422: problem_doc("invalid request; invalid_params names the fields"),
     },
 )
 
@@ -208,20 +206,21 @@ async def _form_upload(request: Request, settings: Settings) -> tuple[GridMap, s
     responses={
         200: {"model": MapInfo, "description": "this map was stored already (same id)"},
         201: {"description": "stored; the Location header names the map"},
-        400: problem_doc(400, "invalid JSON"),
-        413: problem_doc(413, "over a size limit (max_cells, max_body_bytes)"),
-        415: problem_doc(415, "neither JSON nor multipart/form-data"),
-        422: problem_doc(422, "invalid map; invalid_params names the fields"),
+        400: problem_doc("invalid JSON"),
+        413: problem_doc("over a size limit (max_cells, max_body_bytes)"),
+        415: problem_doc("neither JSON nor multipart/form-data"),
+        422: problem_doc("invalid map; invalid_params names the fields"),
     },
 )
 async def create_map(
     request: Request,
+    response: Response,
     settings: SettingsDep,
     store: StoreDep,
     name: Annotated[
         str | None, Query(max_length=200, description="a name for humans (not part of the id)")
     ] = None,
-) -> JSONResponse:
+) -> MapInfo:
     """A ROS OccupancyGrid, occupancy rows or a cell list as JSON (the forms a plan's ``map``
     takes), or a map_server YAML with its PGM/PNG image as multipart/form-data. The id is the
     hash of the normalised grid, so the same map stored twice is one map."""
@@ -249,11 +248,9 @@ async def create_map(
             f"{settings.max_stored_maps} maps are stored, the limit; delete one first",
             limit=f"max_stored_maps={settings.max_stored_maps}",
         ) from None
-    return JSONResponse(
-        stored_info(record).model_dump(mode="json"),
-        status_code=201 if created else 200,
-        headers={"Location": f"/v1/maps/{record.id}"},
-    )
+    response.status_code = 201 if created else 200
+    response.headers["Location"] = f"/v1/maps/{record.id}"
+    return stored_info(record)
 
 
 @router.get(
@@ -266,8 +263,8 @@ async def create_map(
             "content": {"image/png": {}},
             "description": "the metadata; with format=png a 1-bit image, a pixel per cell",
         },
-        404: problem_doc(404, "no such stored map"),
-        422: problem_doc(422, "bad map id or format"),
+        404: problem_doc("no such stored map"),
+        422: problem_doc("bad map id or format"),
     },
 )
 async def get_map(
@@ -276,14 +273,14 @@ async def get_map(
     format: Annotated[
         Literal["json", "png"], Query(description="json: metadata; png: a preview image")
     ] = "json",
-) -> Response:
+) -> MapInfo | Response:
     record = store.map_record(map_id)
     encoded = store.grid(map_id) if record is not None and format == "png" else None
     if record is None or (format == "png" and encoded is None):
         raise ProblemError(404, "not-found", "Not found", f"no stored map {map_id!r}")
     if encoded is not None:
         return Response(await run_in_threadpool(preview_png, encoded), media_type="image/png")
-    return JSONResponse(stored_info(record).model_dump(mode="json"))
+    return stored_info(record)
 
 
 @router.delete(
@@ -291,7 +288,7 @@ async def get_map(
     operation_id="deleteMap",
     status_code=204,
     summary="Delete a stored map (jobs already queued on it still run)",
-    responses={404: problem_doc(404, "no such stored map"), 422: problem_doc(422, "bad map id")},
+    responses={404: problem_doc("no such stored map"), 422: problem_doc("bad map id")},
 )
 def delete_map(map_id: MapId, store: StoreDep, catalogue: CatalogueDep) -> Response:
     if not store.delete_map(map_id):

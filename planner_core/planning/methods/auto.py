@@ -40,8 +40,9 @@ class AutoMethod:
     def schedule(self, settings: PlanSettings, route: Route) -> list[tuple[CurveMethod, int]]:
         composite = (self.composite, settings.max_attempts)
         turns = len(route.polyline) - 2
-        short = len(route.cells) <= AUTO_CELLS_PER_POINT * settings.control_points
-        if turns == 0 or (turns <= settings.control_points and short):
+        points = settings.control_point_count
+        short = len(route.cells) <= AUTO_CELLS_PER_POINT * points
+        if turns == 0 or (turns <= points and short):
             return [(self.single, min(AUTO_BEZIER_ATTEMPTS, settings.max_attempts)), composite]
         return [composite]
 

@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 
 from planner_core.geometry.bspline import basis_matrix
 from planner_core.geometry.curves import COMPOSITE_DEGREE, CompositeCurve, Curve, Encoding
-from planner_core.maps.collision import point_clearances
+from planner_core.maps.clearance import point_clearances
 from planner_core.planning.methods.base import AttemptContext, CurveMethod, moved, noisy_copies
 from planner_core.planning.methods.composite_polygon import (
     BOX_CELLS,
@@ -56,8 +56,8 @@ class CompositeMethod(CurveMethod):
     def encoding(self, context: AttemptContext, attempt: int, previous: Attempt | None) -> Encoding:
         if previous is not None and isinstance(previous.encoding, CompositeEncoding):
             sizes = previous.encoding.sizes
-            if not previous.searched.feasible:
-                sizes = tighten(previous.encoding, previous.searched.violations, context)
+            if not previous.searched.check.feasible:
+                sizes = tighten(previous.encoding, previous.searched.check.violations, context)
         else:
             sizes = corner_sizes(context)
         encoding = control_polygon(context, sizes)
