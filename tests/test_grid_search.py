@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import heapq
+import itertools
 import math
 
 import numpy as np
@@ -89,7 +90,7 @@ def test_taut_polyline_is_clear_and_shorter() -> None:
 
 
 def _samples(polyline: np.ndarray) -> np.ndarray:
-    return np.concatenate([np.linspace(a, b, 50) for a, b in zip(polyline[:-1], polyline[1:])])
+    return np.concatenate([np.linspace(a, b, 50) for a, b in itertools.pairwise(polyline)])
 
 
 def _taut_shortest(grid: GridMap, start: np.ndarray, goal: np.ndarray) -> float:

@@ -105,9 +105,10 @@ class RouteField:
     ``reach``; blocked cells and the ring of cells around the map hold -inf. ``cost`` is the
     A* step cost ``round(_UNIT (1 + PROXIMITY_COST exp(-clearance / (DECAY margin))))`` (0
     where blocked; 1 everywhere with no margin); ``reach`` is where that has fallen to
-    ``_UNIT``, and two cells more (it is above the margin). Both are filled ``TILE`` x ``TILE`` cells at a time, from the distance transform
-    of the tile grown by the reach, when a search window first covers them: a route touches
-    a fraction of a big map, and a whole 2000 x 2000 map would cost 0.4 s at once.
+    ``_UNIT``, and two cells more (it is above the margin). Both are filled ``TILE`` x
+    ``TILE`` cells at a time, from the distance transform of the tile grown by the reach, when
+    a search window first covers them: a route touches a fraction of a big map, and a whole
+    2000 x 2000 map would cost 0.4 s at once.
     """
 
     def __init__(self, grid: GridMap, margin: float) -> None:
