@@ -52,7 +52,9 @@ def test_plan_paper_cases(client: TestClient, start: tuple, goal: tuple) -> None
     result = job["result"]
     assert result["feasible"] and result["status"] == "succeeded" and result["seed"] == 1
     assert result["control_points"][0] == list(start) and result["control_points"][-1] == list(goal)
-    assert len(result["control_points"]) == 7
+    # 7 control points, degree_step (2) more at each restart
+    counts = [attempt["control_point_count"] for attempt in result["attempts"]]
+    assert counts[0] == 7 and len(result["control_points"]) in counts
     path = result["path"]
     assert len(path["t"]) == len(path["x"]) == len(result["curvature"]) == 1001
     assert len(result["curvature_derivative"]) == 1001

@@ -143,7 +143,7 @@ def test_a_pose_off_the_path_is_repaired_by_the_swarm(paper_map: GridMap, method
     previous = plan(paper_map, start, goal, settings)
     on, _ = _pose_on(previous, 10.0)
     assert on.heading is not None
-    turned = Pose(on.x, on.y, on.heading + 0.1, on.curvature)  # the robot veered: 0.1 rad
+    turned = Pose(on.x, on.y, on.heading + 0.2, on.curvature)  # the robot veered: 0.2 rad
     result = replan(paper_map, previous, turned, settings)
     assert result.continued and result.feasible and result.attempts[0].iterations == 20
     assert abs(math.remainder(result.heading[0] - turned.heading, math.tau)) < 1e-9  # type: ignore[operator]

@@ -46,11 +46,6 @@ _FINE_CELLS = 1 << 20
 _JOIN = 1e-9
 
 
-def _box_distance(low: float, high: float, point: float) -> float:
-    """Distance from ``point`` to the interval [low, high]."""
-    return max(0.0, low - point, point - high)
-
-
 def _padded_blocked(grid: GridMap) -> NDArray[np.bool_]:
     """The blocked array with a ring of blocked cells around it (outside the map)."""
     return np.pad(grid.blocked, 1, constant_values=True)
@@ -143,38 +138,47 @@ class ObstacleField:
 
     def _classify_fine(self, table: NDArray[np.int8]) -> NDArray[np.int8]:
         """Fine codes ``(n, k, k)`` of the tabled cells: _GOOD, _BAD, or _MIXED where the exact
-        test is needed."""
+        test is needed.
+
+        A fine cell overlaps a block of the 3 x 3 regions (rows ``first..last`` of the
+        regions, columns likewise): it is _BAD or _GOOD when the whole block is, and a fine
+        cell inside one corner region that holds a corner circle is decided by the circle.
+        Each block that occurs is reduced once for all tabled cells.
+        """
         k, size, m = self._factor, self.grid.cell_size, self.margin
         lower = np.arange(k) * (size / k)
         upper = lower + size / k
         first = (lower >= m).astype(int) + (lower >= size - m)
         last = (upper > m).astype(int) + (upper > size - m)
-        fine = np.empty((table.shape[0], k, k), dtype=np.int8)
-        for j in range(k):
-            for i in range(k):
-                codes = table[:, first[j] : last[j] + 1, first[i] : last[i] + 1]
-                pure = np.where((codes == _BAD).all(axis=(1, 2)), _BAD, _MIXED)
-                pure = np.where((codes == _GOOD).all(axis=(1, 2)), _GOOD, pure)
-                single = first[j] == last[j] and first[i] == last[i]
-                if single and first[i] != 1 and first[j] != 1:
-                    cx = 0.0 if first[i] == 0 else size
-                    cy = 0.0 if first[j] == 0 else size
-                    near = (
-                        _box_distance(lower[i], upper[i], cx),
-                        _box_distance(lower[j], upper[j], cy),
-                    )
-                    far = (
-                        max(abs(lower[i] - cx), abs(upper[i] - cx)),
-                        max(abs(lower[j] - cy), abs(upper[j] - cy)),
-                    )
-                    if far[0] ** 2 + far[1] ** 2 < m * m:
-                        corner = _BAD
-                    elif near[0] ** 2 + near[1] ** 2 >= m * m:
-                        corner = _GOOD
-                    else:
-                        corner = _MIXED
-                    pure = np.where(codes[:, 0, 0] == _CORNER, corner, pure)
-                fine[:, j, i] = pure
+        pairs = list(zip(first.tolist(), last.tolist(), strict=True))
+        spans = sorted(set(pairs))
+        bad, good = table == _BAD, table == _GOOD
+        blocks = np.empty((table.shape[0], len(spans), len(spans)), dtype=np.int8)
+        for row, (r0, r1) in enumerate(spans):
+            for col, (c0, c1) in enumerate(spans):
+                pure = np.where(bad[:, r0 : r1 + 1, c0 : c1 + 1].all(axis=(1, 2)), _BAD, _MIXED)
+                blocks[:, row, col] = np.where(
+                    good[:, r0 : r1 + 1, c0 : c1 + 1].all(axis=(1, 2)), _GOOD, pure
+                )
+        span = np.array([spans.index(pair) for pair in pairs])
+        fine = blocks[:, span[:, None], span[None, :]]
+        single = first == last
+        at_corner = single & (first != 1)
+        rows, cols = np.nonzero(at_corner[:, None] & at_corner[None, :])
+        if rows.size:
+            cx = np.where(first[cols] == 0, 0.0, size)
+            cy = np.where(first[rows] == 0, 0.0, size)
+            near_x = np.maximum(np.maximum(0.0, lower[cols] - cx), cx - upper[cols])
+            near_y = np.maximum(np.maximum(0.0, lower[rows] - cy), cy - upper[rows])
+            far_x = np.maximum(np.abs(lower[cols] - cx), np.abs(upper[cols] - cx))
+            far_y = np.maximum(np.abs(lower[rows] - cy), np.abs(upper[rows] - cy))
+            corner = np.where(
+                far_x**2 + far_y**2 < m * m,
+                _BAD,
+                np.where(near_x**2 + near_y**2 >= m * m, _GOOD, _MIXED),
+            ).astype(np.int8)
+            holds = table[:, first[rows], first[cols]] == _CORNER
+            fine[:, rows, cols] = np.where(holds, corner, fine[:, rows, cols])
         return fine
 
     def bad(self, points: ArrayLike) -> NDArray[np.bool_]:

@@ -298,28 +298,32 @@ def _violations(
     size = grid.cell_size
     uv = (points - np.asarray(grid.origin)) / size
     a, b = uv[starts], uv[ends]
-    owner, blocked = _meets_blocked(field, a, b)
-    failed = np.bincount(owner[blocked], minlength=starts.size) > 0
-    if required is None:
-        return failed
-    count = np.ceil(2.0 * np.abs(b - a).max(axis=1) - 1e-6).astype(np.int64) + 1
-    owner = np.repeat(np.arange(starts.size), count)
-    t = (np.arange(owner.size) - np.repeat(np.cumsum(count) - count, count)) / np.maximum(
-        count[owner] - 1, 1
-    )
-    at = a[owner] + t[:, None] * (b - a)[owner] + 0.5  # from the centre of cell (-1, -1)
-    corner = np.clip(np.floor(at).astype(np.int64), 0, [grid.width, grid.height])
-    fraction = at - corner
-    values = np.maximum(field.clearance, -size)
-    x0, y0 = corner[:, 0], corner[:, 1]
-    fx, fy = fraction[:, 0], fraction[:, 1]
-    clearance = (1 - fy) * ((1 - fx) * values[y0, x0] + fx * values[y0, x0 + 1]) + fy * (
-        (1 - fx) * values[y0 + 1, x0] + fx * values[y0 + 1, x0 + 1]
-    )
-    position = starts[owner] + t * (ends - starts)[owner]
-    need = np.interp(position, np.arange(required.size), required)
-    short = clearance < need - TOLERANCE_CELLS * size
-    return failed | (np.bincount(owner[short], minlength=starts.size) > 0)
+    failed = np.zeros(starts.size, dtype=bool)
+    if required is not None:  # the sampled test first: most chords a split tests fail it
+        count = np.ceil(2.0 * np.abs(b - a).max(axis=1) - 1e-6).astype(np.int64) + 1
+        owner = np.repeat(np.arange(starts.size), count)
+        step = np.arange(owner.size) - np.repeat(np.cumsum(count) - count, count)
+        t = step / np.maximum(count[owner] - 1, 1)
+        at = a[owner] + t[:, None] * (b - a)[owner] + 0.5  # from the centre of cell (-1, -1)
+        corner = np.clip(np.floor(at).astype(np.int64), 0, [grid.width, grid.height])
+        fx, fy = (at - corner).T
+        x0, y0 = corner[:, 0], corner[:, 1]
+
+        def value(rows: NDArray[np.int64], cols: NDArray[np.int64]) -> FloatArray:
+            return np.maximum(field.clearance[rows, cols], -size)  # blocked: just inside
+
+        clearance = (1 - fy) * ((1 - fx) * value(y0, x0) + fx * value(y0, x0 + 1)) + fy * (
+            (1 - fx) * value(y0 + 1, x0) + fx * value(y0 + 1, x0 + 1)
+        )
+        position = starts[owner] + t * (ends - starts)[owner]
+        need = np.interp(position, np.arange(required.size), required)
+        short = clearance < need - TOLERANCE_CELLS * size
+        failed = np.bincount(owner[short], minlength=starts.size) > 0
+    open_ = np.flatnonzero(~failed)
+    if open_.size:
+        owner, blocked = _meets_blocked(field, a[open_], b[open_])
+        failed[open_] = np.bincount(owner[blocked], minlength=open_.size) > 0
+    return failed
 
 
 def shortcut_polyline(grid: GridMap, points: FloatArray) -> FloatArray:
@@ -387,6 +391,13 @@ def route(grid: GridMap, start: FloatArray, goal: FloatArray, margin: float) -> 
     centres = _cell_centres(grid, cells)
     centres[0], centres[-1] = start, goal
     rows, cols = np.divmod(np.asarray(cells, dtype=np.int64), grid.width)
+    # the tiles every chord reads (two cells round the path), whatever earlier routes built
+    field.window(
+        max(int(rows.min()) - 2, 0),
+        min(int(rows.max()) + 3, grid.height),
+        max(int(cols.min()) - 2, 0),
+        min(int(cols.max()) + 3, grid.width),
+    )
     clearance = field.clearance[rows + 1, cols + 1].astype(np.float64)
     nearby = ndimage.minimum_filter1d(clearance, size=2 * NEARBY_CELLS + 1, mode="nearest")
     required = np.minimum(margin, nearby) if margin > 0 else None

@@ -280,12 +280,12 @@ def reversal_reason(encoding: Encoding, reversals: list[float], settings: PlanSe
     """Why a collision-free curve that meets its end conditions is refused: it turns back."""
     reach = encoding.reach()
     ends = [
-        name
+        f"the {name} heading {condition.heading:.6g} rad"
         for index, (name, condition) in enumerate(zip(ENDS, settings.ends, strict=True))
         if condition.heading is not None
         and any((t < reach[0]) if index == 0 else (t > reach[1]) for t in reversals)
     ]
-    held = " and ".join(f"the {name} heading" for name in ends) or "the end conditions"
+    held = " and ".join(ends) or "the end conditions"
     where = ", ".join(f"{t:.4f}" for t in reversals[:5])
     return (
         f"the curve turns back on itself at t {where} (a cusp, where the robot would stop and "
