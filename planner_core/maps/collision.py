@@ -194,10 +194,8 @@ class ObstacleField:
         u += self._factor - self.grid.origin[0] * scale
         np.multiply(y, scale, out=v)
         v += self._factor - self.grid.origin[1] * scale
-        np.maximum(u, 0.0, out=u)
-        np.minimum(u, self._fine_width - 1, out=u)
-        np.maximum(v, 0.0, out=v)
-        np.minimum(v, self._fine_height - 1, out=v)
+        np.clip(u, 0.0, self._fine_width - 1, out=u)
+        np.clip(v, 0.0, self._fine_height - 1, out=v)
         np.copyto(index, v, casting="unsafe")
         index *= self._fine_width
         np.copyto(column, u, casting="unsafe")

@@ -57,10 +57,11 @@ PROXIMITY_COST = 2.0
 DECAY = 0.75
 GREEDY = 1.2
 TOUCH_GAP = 1e-3
-TILE = 64
+TILE = 128
 _UNIT = 10  # the integer cost of a free step far from obstacles
 _CARDINAL, _DIAGONAL = 169, 239  # 239 / 169 = sqrt(2) to 1e-5
 _WINDOW_PAD = 64
+_WINDOW_SPREAD = 8  # the first window reaches 1/8 of |drow| + |dcol| beyond start and goal
 TOLERANCE_CELLS = 0.25
 NEARBY_CELLS = 4
 
@@ -212,7 +213,7 @@ def grid_path(
     unit = _UNIT if margin > 0 else 1
     rows = sorted((start[0], goal[0]))
     cols = sorted((start[1], goal[1]))
-    pad = max(_WINDOW_PAD, (rows[1] - rows[0] + cols[1] - cols[0]) // 4)
+    pad = max(_WINDOW_PAD, (rows[1] - rows[0] + cols[1] - cols[0]) // _WINDOW_SPREAD)
     while True:
         r0, r1 = max(0, rows[0] - pad), min(height, rows[1] + pad + 1)
         c0, c1 = max(0, cols[0] - pad), min(width, cols[1] + pad + 1)
