@@ -1,28 +1,33 @@
 """Plans on real robot maps and random grids, every path re-checked independently.
 
 Maps: Nav2's map_server maps in ../shared/maps (tb3_sandbox 384 x 384, the planner benchmark
-fields 100by100_10 and 100by100_15, 2000 x 2000, all 0.05 m cells), and random 16 x 16 maps
-with 20 % of their cells blocked in the paper's units (10-unit cells). Start/goal pairs are
-drawn as Nav2's planner benchmark draws them (its ``metrics.py``, ../shared/maps/README.md):
-``random.seed(33)``, a random cell at least 100 cells from the border whose costmap cost is
-below 210, a second one the same way more than 3 m from the first, kept when both lie in one
-connected region of the map inflated by the robot radius. The costmap cost is Nav2's
-inflation law, ``252 exp(-3 (d - r))`` at distance ``d`` beyond the robot radius ``r``
+fields 100by100_10 and 100by100_15, 2000 x 2000, all 0.05 m cells), with ``--synthetic N`` N
+maps of each family of ``synthetic_maps.py`` (corridors, rooms, blobs, mazes; 0.05 m cells),
+and random 16 x 16 maps with 20 % of their cells blocked in the paper's units (10-unit
+cells). Start/goal pairs are drawn as Nav2's planner benchmark draws them (its
+``metrics.py``, ../shared/maps/README.md): ``random.seed(33)``, a random cell at least 100
+cells (10 on the synthetic maps) from the border whose costmap cost is below 210, a second
+one the same way more than 3 m from the first, kept when both lie in one connected region of
+the map inflated by the robot radius. The costmap cost is Nav2's inflation law,
+``252 exp(-3 (d - r))`` at distance ``d`` beyond the robot radius ``r``
 (cost_scaling_factor 3.0, Nav2's default), so cost < 210 means ``d > r + 0.061 m``.
 
 The table gives, per map set and method: the truly feasible share and the false claims;
-the median and 95th-percentile wall time of a plan and its median CPU time (the first plan
-on a map includes building its fields); and, over the truly feasible plans, the medians of
-the length divided by the shortest 8-connected cell path's (exact A* on the map inflated by
-the robot radius), of each plan's max |kappa| and max |d kappa / ds|, and the largest jump
-of kappa and d kappa / ds at any joint (composite curves).
+the median and 95th-percentile wall time of a plan and its median CPU time, leaving out the
+first plan on each map (it builds the map's fields), whose median is given apart; and, over
+the truly feasible plans, the medians of the length divided by the shortest 8-connected cell
+path's (exact A* on the map inflated by the robot radius), of the clearance (the distance
+from the path to the nearest blocked cell of the map as given), of each plan's max |kappa|
+and max |d kappa / ds|, and the largest jump of kappa and d kappa / ds at any joint
+(composite curves).
 
 Every result is written as the API's plan-result JSON and checked by
 ``../shared/tools/check_path.py MAP.yaml RESULT.json --radius R`` (a dense re-check against
 the raw map that does not use this project's code). "Truly feasible" means the planner says
 feasible and the check agrees; a "false claim" is a feasible verdict the check rejects.
 
-Run: python bench/real_maps.py [--pairs 20] [--random-maps 50] [--methods auto,bezier,composite]
+Run: python bench/real_maps.py [--pairs 20] [--random-maps 50] [--synthetic 0]
+[--methods auto,bezier,composite]
 """
 
 from __future__ import annotations
