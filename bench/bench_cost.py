@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 from _timing import median_seconds
 
-from planner_core.maps.grid import BUILTIN_MAPS
+from planner_core.maps import BUILTIN_MAPS
 from planner_core.planning.cost import PathCost
 
 

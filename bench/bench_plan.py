@@ -14,7 +14,7 @@ import time
 import numpy as np
 from _timing import median_seconds
 
-from planner_core.maps.grid import BUILTIN_MAPS
+from planner_core.maps import BUILTIN_MAPS
 from planner_core.optimize import minimize
 from planner_core.planning.cost import PathCost
 from planner_core.planning.planner import PlanSettings, first_encoding, plan

@@ -14,7 +14,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from planner_core.maps.grid import BUILTIN_MAPS
+from planner_core.maps import BUILTIN_MAPS
 from planner_core.planning.planner import PlanSettings, plan
 
 

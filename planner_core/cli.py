@@ -33,8 +33,7 @@ from planner_core.contract.schema import (
     plan_result_json,
     prepare_plan,
 )
-from planner_core.maps.formats import map_object
-from planner_core.maps.grid import BUILTIN_MAPS, MapError
+from planner_core.maps import BUILTIN_MAPS, MapError, map_object
 from planner_core.optimize import ALGORITHMS
 from planner_core.optimize.benchmarks import FUNCTIONS
 from planner_core.optimize.suite import (
@@ -134,6 +133,8 @@ def request_json(args: argparse.Namespace) -> dict[str, Any]:
         request["map"] = {"builtin": name}
         request["start"] = {"x": start[0], "y": start[1]}
         request["goal"] = {"x": goal[0], "y": goal[1]}
+        if builtin.robot_radius > 0 and "inflation_radius" not in request.get("search", {}):
+            set_path(request, ["search", "inflation_radius"], builtin.robot_radius)
     if args.start is not None:
         request["start"] = args.start
     if args.goal is not None:
@@ -392,10 +393,11 @@ def bench(args: argparse.Namespace) -> int:
 PLAN_EPILOG = """\
 examples:
   pathplan plan --case I --seed 1 --compare --plot case-I.png
-  pathplan plan --map tb3_sandbox.yaml --start=-2,-0.5 --goal 1.5,1 \\
+  pathplan plan --map tb3_sandbox --case nav2 --seed 1 --out result.json
+  pathplan plan --map my_map.yaml --start=-2,-0.5 --goal 1.5,1 \\
       --set search.inflation_radius=0.22 --out result.json
-  pathplan plan --request req.json --set curve.control_points=9
-  pathplan plan --map tb3_sandbox.yaml --start=-2,-0.5,1.57 --goal=1.5,1,0 \\
+  pathplan plan --request examples/req.json --set curve.control_points=9
+  pathplan plan --map tb3_sandbox --start=-1.6,-0.55,1.57 --goal=1.6,0.55,0 \\
       --set search.inflation_radius=0.22 --nav-path path.json
 
 negative coordinates need the = form: --start=-2,-0.5
@@ -432,10 +434,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--request", metavar="REQ.json", help="a whole plan request (API JSON)")
     p.add_argument(
         "--map",
-        help="a built-in map name (paper_fig3), a map_server .yaml (with its PGM/PNG), "
-        "or a .json file holding a request's map object",
+        help=f"a built-in map name ({', '.join(BUILTIN_MAPS)}), a map_server .yaml (with its "
+        "image), or a .json file holding a request's map object (OccupancyGrid, Costmap, ...)",
     )
-    p.add_argument("--case", choices=["I", "II"], help="a built-in map's reference start/goal")
+    p.add_argument(
+        "--case",
+        choices=sorted({case for builtin in BUILTIN_MAPS.values() for case in builtin.cases}),
+        help="a built-in map's reference start/goal (I and II on paper_fig3, nav2 on the ROS "
+        "maps), planned with the map's robot radius unless search.inflation_radius is set",
+    )
     p.add_argument(
         "--start", type=_point, metavar="X,Y[,H]", help="start, map units (heading H, radians)"
     )

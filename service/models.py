@@ -11,12 +11,13 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, field_validator
 
-from planner_core.contract.schema import (
+from planner_core.contract import (
     AlgorithmName,
     CellListMap,
     OccupancyMap,
     PlanResult,
     Point,
+    RosCostmap,
     RosOccupancyGrid,
     Strict,
     finite_or_null,
@@ -158,14 +159,17 @@ class ValidatedBenchmark(BaseModel):
 
 def _upload_kind(value: Any) -> str:
     if isinstance(value, dict):
-        return "occupancy" if "occupancy" in value else "ros" if "info" in value else "cells"
+        for key, tag in (("occupancy", "occupancy"), ("info", "ros"), ("metadata", "costmap")):
+            if key in value:
+                return tag
     return "cells"
 
 
 MapUpload = Annotated[
     Annotated[CellListMap, Tag("cells")]
     | Annotated[OccupancyMap, Tag("occupancy")]
-    | Annotated[RosOccupancyGrid, Tag("ros")],
+    | Annotated[RosOccupancyGrid, Tag("ros")]
+    | Annotated[RosCostmap, Tag("costmap")],
     Discriminator(_upload_kind),
 ]
 
@@ -188,12 +192,17 @@ class MapInfo(BaseModel):
     cell_size: float
     origin: Point
     blocked_cells: int
-    blocked: list[int] | None = Field(
-        None, description="built-in maps: the blocked cell numbers (Eq. 9)"
+    image: str = Field(
+        description="where to GET the map as a PNG, a pixel per cell, north up: occupied "
+        "black (0), free white (254; 255 for stored maps), unknown grey (205, built-in maps)"
     )
     cases: dict[str, MapCase] = Field(
         default_factory=dict, description="built-in maps: reference start and goal"
     )
+    robot_radius: float | None = Field(
+        None, description="built-in maps: the robot radius the cases are planned with, map units"
+    )
+    credit: str | None = Field(None, description="built-in maps: where the map is from, licence")
     source: str | None = Field(
         None, description="stored maps: the form it came in (cells, occupancy, ros, map_server)"
     )

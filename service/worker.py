@@ -17,7 +17,7 @@ from dataclasses import asdict
 from typing import Any, Literal, Protocol
 
 from planner_core.contract.schema import plan_result_json
-from planner_core.maps.grid import BUILTIN_MAPS, GridMap
+from planner_core.maps import BUILTIN_MAPS, GridMap
 from planner_core.optimize.suite import CellProgress, CellSpec, run_cell
 from planner_core.planning.planner import NoPathError, PlanningError, PlanProgress, plan
 from service.backend import Outcome, Task

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from planner_core.maps.grid import BUILTIN_MAPS, GridMap
+from planner_core.maps import BUILTIN_MAPS, GridMap
 
 
 @pytest.fixture

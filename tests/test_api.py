@@ -288,7 +288,7 @@ def test_benchmark_job(client: TestClient) -> None:
 
 def test_catalogue_and_operations(client: TestClient) -> None:
     maps = client.get("/v1/maps").json()
-    assert maps[0]["name"] == "paper_fig3" and len(maps[0]["blocked"]) == 64
+    assert maps[0]["name"] == "paper_fig3" and maps[0]["blocked_cells"] == 64
     assert maps[0]["cases"]["I"] == {"start": {"x": 5, "y": 5}, "goal": {"x": 155, "y": 155}}
     algorithms = {a["name"]: a for a in client.get("/v1/algorithms").json()}
     assert set(algorithms) == {"improved_pso", "fopso", "pso_ldiw", "pso_tvac", "sdpso", "mdpso"}
@@ -367,6 +367,7 @@ def test_every_route_answers_its_response_model(client: TestClient) -> None:
         ),
         ("POST", "/v1/maps", stored),
         ("GET", "/v1/maps/{map_id}", client.get(stored.headers["location"])),
+        ("GET", "/v1/maps/builtin/{name}", client.get("/v1/maps/builtin/tb3_sandbox")),
         ("GET", "/v1/maps", client.get("/v1/maps")),
         ("GET", "/v1/algorithms", client.get("/v1/algorithms")),
         ("GET", "/healthz", client.get("/healthz")),

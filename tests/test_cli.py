@@ -18,7 +18,7 @@ import pytest
 
 from planner_core.cli import collision_spans, main
 from planner_core.contract.schema import PlanRequest, PlanResult, plan_result_json, prepare_plan
-from planner_core.maps.formats import read_map_server
+from planner_core.maps import read_map_server
 from planner_core.planning.planner import plan
 
 DATA = Path(__file__).parent / "data"

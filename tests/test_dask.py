@@ -45,7 +45,7 @@ def client(cluster, tmp_path_factory: pytest.TempPathFactory) -> Iterator[TestCl
 def test_plan_on_the_cluster_matches_the_local_result(client: TestClient) -> None:
     job = finish(client, client.post("/v1/plans", json=CASE_I).headers["location"])
     assert job["status"] == "succeeded" and job["result"]["feasible"]
-    from planner_core.maps.grid import BUILTIN_MAPS
+    from planner_core.maps import BUILTIN_MAPS
     from planner_core.planning.planner import PlanSettings, plan
 
     local = plan(BUILTIN_MAPS["paper_fig3"].grid, (5, 5), (155, 155), PlanSettings(seed=1))

@@ -1,11 +1,12 @@
-"""Grid maps: Eq. 9 numbering, constructors, inflation and validation."""
+"""Grid maps: Eq. 9 numbering, constructors, inflation and validation (the map files and
+messages: test_map_formats.py)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from planner_core.maps.grid import BUILTIN_MAPS, GridMap, MapError
+from planner_core.maps import BUILTIN_MAPS, GridMap, MapError, occupancy_grid_map
 
 
 def test_paper_map_cells(paper_map: GridMap) -> None:
@@ -39,46 +40,16 @@ def test_occupancy_array_and_occupancy_grid_agree(paper_map: GridMap) -> None:
         },
         "data": (occupancy.reshape(-1) * 100).tolist(),
     }
-    from_grid = GridMap.from_occupancy_grid(message)
+    from_grid = occupancy_grid_map(message)
     np.testing.assert_array_equal(from_array.blocked, paper_map.blocked)
     np.testing.assert_array_equal(from_grid.blocked, paper_map.blocked)
 
 
 def test_occupancy_grid_threshold_and_unknown() -> None:
     message = {"resolution": 0.5, "width": 3, "height": 1, "data": [0, 60, -1]}
-    np.testing.assert_array_equal(
-        GridMap.from_occupancy_grid(message).blocked, [[False, True, True]]
-    )
-    lenient = GridMap.from_occupancy_grid(message, occupied_threshold=65, unknown_is_blocked=False)
+    np.testing.assert_array_equal(occupancy_grid_map(message).blocked, [[False, True, True]])
+    lenient = occupancy_grid_map(message, occupied_threshold=65, unknown_is_blocked=False)
     np.testing.assert_array_equal(lenient.blocked, [[False, False, False]])
-
-
-def test_map_server_pgm_is_flipped() -> None:
-    # 2 x 3 image, row 0 at the top: the top-left pixel is black (occupied).
-    pixels = bytes([0, 254, 254, 254, 254, 205])
-    image = b"P5\n# made by a test\n3 2\n255\n" + pixels
-    yaml = (
-        "image: m.pgm\nresolution: 0.05\norigin: [-1.0, 2.0, 0.0]  # a comment\n"
-        "negate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n"
-    )
-    grid = GridMap.from_map_server(yaml, image)
-    assert grid.origin == (-1.0, 2.0)
-    # bottom row (row 0) is the image's last row: free, free, unknown(205 -> p=0.196..)
-    np.testing.assert_array_equal(grid.blocked, [[False, False, True], [True, False, False]])
-
-
-def test_map_server_png_matches_pgm() -> None:
-    pytest.importorskip("PIL")
-    import io
-
-    from PIL import Image
-
-    array = np.array([[0, 254], [254, 254]], dtype=np.uint8)
-    buffer = io.BytesIO()
-    Image.fromarray(array).save(buffer, format="PNG")
-    yaml = "resolution: 1\norigin: [0, 0, 0]\n"
-    grid = GridMap.from_map_server(yaml, buffer.getvalue())
-    np.testing.assert_array_equal(grid.blocked, [[False, False], [True, False]])
 
 
 def test_inflation_blocks_cells_within_radius() -> None:
@@ -102,9 +73,7 @@ def test_inflation_blocks_cells_within_radius() -> None:
         (lambda: GridMap.from_blocked_cells(0, 4, 1.0, []), "width"),
         (lambda: GridMap.from_blocked_cells(100, 100, 1.0, [], max_cells=9999), "map.cells"),
         (
-            lambda: GridMap.from_occupancy_grid(
-                {"resolution": 1, "width": 2, "height": 2, "data": [0]}
-            ),
+            lambda: occupancy_grid_map({"resolution": 1, "width": 2, "height": 2, "data": [0]}),
             "data",
         ),
     ],

@@ -14,7 +14,7 @@ import pytest
 from fastapi.testclient import TestClient
 from PIL import Image
 
-from planner_core.maps.grid import GridMap
+from planner_core.maps import BUILTIN_MAPS, map_server_occupancy
 from service.main import create_app
 from service.models import MapInfo
 from service.settings import Settings
@@ -32,8 +32,15 @@ FORMS = {
         "info": {"resolution": 0.5, "width": 12, "height": 8, "origin": {"x": 0, "y": 0}},
         "data": [100 * v for row in ROWS for v in row],
     },
+    "costmap": {
+        "metadata": {"resolution": 0.5, "size_x": 12, "size_y": 8},
+        "data": [254 * v for row in ROWS for v in row],
+    },
 }
-YAML = "image: map.pgm\nresolution: 0.5\norigin: [1.0, 2.0, 0.0]\nnegate: 0\n"
+YAML = (
+    "image: map.pgm\nresolution: 0.5\norigin: [1.0, 2.0, 0.0]\nnegate: 0\n"
+    "occupied_thresh: 0.65\nfree_thresh: 0.196\n"
+)
 PLAN = {"start": {"x": 0.75, "y": 0.75}, "goal": {"x": 5.25, "y": 0.75}, "optimizer": {"seed": 3}}
 
 
@@ -92,7 +99,7 @@ def test_every_json_form_of_one_map_is_one_map(client: TestClient) -> None:
     assert (body["width"], body["height"], body["cell_size"]) == (12, 8, 0.5)
     assert body["blocked_cells"] == len(BLOCKED) and body["name"] == "wall"
     assert_matches(MapInfo, body)
-    for form in ("occupancy", "ros", "cells"):
+    for form in ("occupancy", "ros", "costmap", "cells"):
         again = client.post("/v1/maps", json=FORMS[form])
         assert again.status_code == 200 and again.json()["id"] == body["id"], form
     assert_matches(MapInfo, client.get(f"/v1/maps/{body['id']}").json())
@@ -102,7 +109,7 @@ def test_every_json_form_of_one_map_is_one_map(client: TestClient) -> None:
 
 
 def test_map_server_yaml_with_pgm_or_png(client: TestClient) -> None:
-    expected = GridMap.from_map_server(YAML, _image("pgm"))
+    expected = map_server_occupancy(YAML, _image("pgm")).grid()
     ids = set()
     for fmt in ("pgm", "png"):
         files = {"yaml": ("map.yaml", YAML.encode()), "image": (f"map.{fmt}", _image(fmt))}
@@ -113,6 +120,23 @@ def test_map_server_yaml_with_pgm_or_png(client: TestClient) -> None:
         assert body["blocked_cells"] == int(expected.blocked.sum()) == len(BLOCKED)
         ids.add(body["id"])
     assert len(ids) == 1  # the same grid from either image format
+
+
+def test_builtin_maps_listed_and_their_images(client: TestClient) -> None:
+    listing = {m["name"]: m for m in client.get("/v1/maps").json() if m["kind"] == "builtin"}
+    assert list(listing)[:2] == ["paper_fig3", "tb3_sandbox"]
+    tb3 = listing["tb3_sandbox"]
+    assert (tb3["width"], tb3["height"], tb3["cell_size"]) == (384, 384, 0.05)
+    assert tb3["origin"] == {"x": -10.0, "y": -10.0} and tb3["robot_radius"] == 0.22
+    assert "Apache-2.0" in tb3["credit"] and set(tb3["cases"]) == {"nav2"}
+    assert client.get("/v1/maps/builtin/tb3_sandbox").json() == tb3
+    response = client.get(tb3["image"])
+    assert response.status_code == 200 and response.headers["content-type"] == "image/png"
+    grey = np.asarray(Image.open(io.BytesIO(response.content)))
+    values = BUILTIN_MAPS["tb3_sandbox"].occupancy.values[::-1]  # north up
+    expected = np.where(values == 100, 0, np.where(values == 0, 254, 205))
+    assert np.array_equal(grey, expected)
+    _problem(client.get("/v1/maps/builtin/mars"), 422)
 
 
 def test_png_preview_shows_the_grid(client: TestClient) -> None:

@@ -18,7 +18,7 @@ from typing import Any
 import pytest
 
 from planner_core.contract.schema import PlanResult
-from planner_core.maps.formats import read_map_server
+from planner_core.maps import read_map_server
 from tests.live import LiveServer
 
 pytestmark = pytest.mark.integration

@@ -7,7 +7,7 @@ import pytest
 
 from planner_core.geometry.bezier import evaluate
 from planner_core.geometry.kinematics import wheel_profile
-from planner_core.maps.grid import BUILTIN_MAPS, GridMap
+from planner_core.maps import BUILTIN_MAPS, GridMap
 from planner_core.planning.planner import NoPathError, PlanningError, PlanSettings, plan
 
 CASES = BUILTIN_MAPS["paper_fig3"].cases

@@ -13,7 +13,7 @@ from planner_core.geometry.bezier import curvature
 from planner_core.geometry.curves import BezierCurve, CompositeCurve, CubicSegments, Encoding
 from planner_core.geometry.ends import EndCondition, EndConditionError
 from planner_core.geometry.poses import along_arc_length, quaternion_yaw, yaw_quaternion
-from planner_core.maps.grid import BUILTIN_MAPS, GridMap
+from planner_core.maps import BUILTIN_MAPS, GridMap
 from planner_core.planning.planner import (
     PlanningError,
     PlanSettings,

@@ -10,7 +10,7 @@ import pytest
 
 from planner_core.geometry.curves import BezierCurve, CompositeCurve, CubicSegments, Curve, Encoding
 from planner_core.geometry.poses import Pose
-from planner_core.maps.grid import BUILTIN_MAPS, GridMap
+from planner_core.maps import BUILTIN_MAPS, GridMap
 from planner_core.planning.methods import METHODS, AttemptContext
 from planner_core.planning.planner import PlanningError, PlanResult, PlanSettings, plan, replan
 

@@ -8,7 +8,7 @@ from dataclasses import asdict, replace
 import numpy as np
 
 from planner_core.contract.schema import PlanResult, json_safe, plan_result_json
-from planner_core.maps.grid import BUILTIN_MAPS
+from planner_core.maps import BUILTIN_MAPS
 from planner_core.optimize.suite import QUICK_PRESET, run_suite
 from planner_core.planning.planner import PlanSettings, plan
 from service.models import Suite

@@ -42,7 +42,14 @@ from pydantic import (
 from planner_core.geometry.curves import Curve
 from planner_core.geometry.kinematics import wheel_profile
 from planner_core.geometry.poses import quaternion_yaw, yaw_quaternion
-from planner_core.maps.grid import BUILTIN_MAPS, DEFAULT_MAX_CELLS, GridMap, MapError
+from planner_core.maps import (
+    BUILTIN_MAPS,
+    DEFAULT_MAX_CELLS,
+    GridMap,
+    MapError,
+    costmap_grid,
+    occupancy_grid_map,
+)
 from planner_core.optimize import ALGORITHMS
 from planner_core.planning.cost import CostWeights
 from planner_core.planning.methods import COMPOSITE_SAMPLES_CAP
@@ -56,7 +63,7 @@ from planner_core.planning.planner import (
 from planner_core.planning.planner import PlanResult as PlannedPath
 
 AlgorithmName = Literal["improved_pso", "fopso", "pso_ldiw", "pso_tvac", "sdpso", "mdpso"]
-BuiltinName = Literal["paper_fig3"]
+BuiltinName = Literal["paper_fig3", "tb3_sandbox", "100by100_10", "100by100_15"]
 
 assert set(AlgorithmName.__args__) == set(ALGORITHMS)  # type: ignore[attr-defined]
 assert set(BuiltinName.__args__) == set(BUILTIN_MAPS)  # type: ignore[attr-defined]
@@ -147,7 +154,8 @@ EndPose = Annotated[
 
 
 class BuiltinMap(Strict):
-    """A built-in map by name (see ``GET /v1/maps``)."""
+    """A built-in map by name (see ``GET /v1/maps``): the paper's Fig. 3, Nav2's tb3_sandbox
+    and its planner benchmark fields 100by100_10 and 100by100_15 (ROS maps, unknown blocked)."""
 
     builtin: BuiltinName
 
@@ -194,6 +202,67 @@ class RosOccupancyGrid(Strict):
     unknown_is_blocked: bool = True
 
 
+# -- nav2_msgs/Costmap (planner_core.maps.formats.costmap_grid reads it) ----------------
+
+
+class CostmapPosition(Strict):
+    x: Finite = 0.0
+    y: Finite = 0.0
+    z: Finite = 0.0
+
+
+class CostmapOrientation(Strict):
+    x: Finite = 0.0
+    y: Finite = 0.0
+    z: Finite = 0.0
+    w: Finite = 1.0
+
+
+class CostmapOrigin(Strict):
+    """``geometry_msgs/Pose`` of the costmap's cell (0, 0) corner; a rotated one is refused."""
+
+    position: CostmapPosition = Field(default_factory=CostmapPosition)
+    orientation: CostmapOrientation = Field(default_factory=CostmapOrientation)
+
+
+class CostmapTime(Strict):
+    sec: int = 0
+    nanosec: int = 0
+
+
+class CostmapHeader(Strict):
+    stamp: CostmapTime = Field(default_factory=CostmapTime)
+    frame_id: str = ""
+
+
+class CostmapMetaData(Strict):
+    """``nav2_msgs/CostmapMetaData``: size_x x size_y cells of ``resolution`` m, origin pose."""
+
+    resolution: Positive
+    size_x: int = Field(ge=1)
+    size_y: int = Field(ge=1)
+    origin: CostmapOrigin = Field(default_factory=CostmapOrigin)
+    layer: str = ""
+    map_load_time: CostmapTime | None = None
+    update_time: CostmapTime | None = None
+
+
+class RosCostmap(Strict):
+    """A Nav2 ``nav2_msgs/Costmap``: ``data`` row-major from the bottom row, 0..255 (a list, or
+    base64 as rosbridge sends uint8[]). 254 lethal and 253 inscribed are blocked, and any cost
+    >= ``occupied_threshold``; 255 (no information) per ``unknown_is_blocked``; lower costs
+    are free. Costmaps are inflated already: ``search.inflation_radius`` may stay 0."""
+
+    header: CostmapHeader | None = None
+    metadata: CostmapMetaData
+    data: list[int] | str
+    occupied_threshold: int = Field(253, ge=1, le=254)
+    unknown_is_blocked: bool = True
+
+
+# -- end of nav2_msgs/Costmap -----------------------------------------------------------------
+
+
 class StoredMap(Strict):
     """A map stored with ``POST /v1/maps``, by its id (the content hash of the grid)."""
 
@@ -207,6 +276,7 @@ def _map_kind(value: Any) -> str | None:
             StoredMap: "stored",
             CellListMap: "cells",
             OccupancyMap: "occupancy",
+            RosCostmap: "costmap",
         }
         return tags.get(type(value), "ros")
     if isinstance(value, dict):
@@ -215,6 +285,7 @@ def _map_kind(value: Any) -> str | None:
             ("id", "stored"),
             ("occupancy", "occupancy"),
             ("info", "ros"),
+            ("metadata", "costmap"),
         ):
             if key in value:
                 return tag
@@ -227,7 +298,8 @@ MapSpec = Annotated[
     | Annotated[StoredMap, Tag("stored")]
     | Annotated[CellListMap, Tag("cells")]
     | Annotated[OccupancyMap, Tag("occupancy")]
-    | Annotated[RosOccupancyGrid, Tag("ros")],
+    | Annotated[RosOccupancyGrid, Tag("ros")]
+    | Annotated[RosCostmap, Tag("costmap")],
     Discriminator(_map_kind),
 ]
 
@@ -667,8 +739,15 @@ def build_map(
                 raise MapError(f"map has more than {max_cells} cells", "map.cells")
             return GridMap.from_occupancy(rows, spec.cell_size, max_cells=max_cells)
         if isinstance(spec, RosOccupancyGrid):
-            return GridMap.from_occupancy_grid(
+            return occupancy_grid_map(
                 {"info": spec.info.model_dump(), "data": spec.data},
+                occupied_threshold=spec.occupied_threshold,
+                unknown_is_blocked=spec.unknown_is_blocked,
+                max_cells=max_cells,
+            )
+        if isinstance(spec, RosCostmap):
+            return costmap_grid(
+                {"metadata": spec.metadata.model_dump(), "data": spec.data},
                 occupied_threshold=spec.occupied_threshold,
                 unknown_is_blocked=spec.unknown_is_blocked,
                 max_cells=max_cells,

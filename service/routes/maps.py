@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Depends, Path, Query, Request, Response
@@ -11,8 +12,8 @@ from fastapi.responses import JSONResponse
 from pydantic import TypeAdapter, ValidationError
 from starlette.datastructures import UploadFile
 
-from planner_core.contract.schema import RequestError, build_map
-from planner_core.maps.grid import BUILTIN_MAPS, BuiltinMap, GridMap, MapError
+from planner_core.contract import RequestError, build_map
+from planner_core.maps import BUILTIN_MAPS, BuiltinMap, GridMap, MapError, map_server_occupancy
 from service.convert import problem
 from service.deps import CatalogueDep, SettingsDep, StoreDep, require_api_key
 from service.maps import EncodedGrid, png_size, preview_png
@@ -34,7 +35,12 @@ router = APIRouter(
 
 MapId = Annotated[str, Path(pattern=r"^[0-9a-f]{32}$", description="map id (POST /v1/maps)")]
 UPLOAD: TypeAdapter[Any] = TypeAdapter(MapUpload)
-SOURCES = {"CellListMap": "cells", "OccupancyMap": "occupancy", "RosOccupancyGrid": "ros"}
+SOURCES = {
+    "CellListMap": "cells",
+    "OccupancyMap": "occupancy",
+    "RosOccupancyGrid": "ros",
+    "RosCostmap": "costmap",
+}
 MULTIPART_BODY = {
     "type": "object",
     "required": ["yaml", "image"],
@@ -42,10 +48,14 @@ MULTIPART_BODY = {
         "yaml": {
             "type": "string",
             "format": "binary",
-            "description": "the map_server YAML (resolution, origin, thresholds, negate; "
-            "its image line is not read)",
+            "description": "the map_server YAML (resolution, origin, occupied_thresh, "
+            "free_thresh, negate, mode; its image line is not read)",
         },
-        "image": {"type": "string", "format": "binary", "description": "the PGM or PNG image"},
+        "image": {
+            "type": "string",
+            "format": "binary",
+            "description": "the image (PGM, PNG, BMP, ... as map_server reads)",
+        },
         "unknown_is_blocked": {"type": "boolean", "default": True},
     },
 }
@@ -59,6 +69,7 @@ UPLOAD_BODY = {
                         {"$ref": "#/components/schemas/CellListMap"},
                         {"$ref": "#/components/schemas/OccupancyMap"},
                         {"$ref": "#/components/schemas/RosOccupancyGrid"},
+                        {"$ref": "#/components/schemas/RosCostmap"},
                     ]
                 }
             },
@@ -70,7 +81,6 @@ UPLOAD_BODY = {
 
 def builtin_info(builtin: BuiltinMap) -> MapInfo:
     grid = builtin.grid
-    blocked = grid.blocked_cells.tolist()
     return MapInfo.model_validate(
         {
             "kind": "builtin",
@@ -81,12 +91,14 @@ def builtin_info(builtin: BuiltinMap) -> MapInfo:
             "height": grid.height,
             "cell_size": grid.cell_size,
             "origin": {"x": grid.origin[0], "y": grid.origin[1]},
-            "blocked_cells": len(blocked),
-            "blocked": blocked,
+            "blocked_cells": int(grid.blocked.sum()),
+            "image": f"/v1/maps/builtin/{builtin.name}?format=png",
             "cases": {
                 name: {"start": {"x": s[0], "y": s[1]}, "goal": {"x": g[0], "y": g[1]}}
                 for name, (s, g) in builtin.cases.items()
             },
+            "robot_radius": builtin.robot_radius,
+            "credit": builtin.source,
         }
     )
 
@@ -104,6 +116,7 @@ def stored_info(record: MapRecord) -> MapInfo:
         cell_size=record.cell_size,
         origin={"x": record.origin[0], "y": record.origin[1]},  # type: ignore[arg-type]
         blocked_cells=record.blocked_cells,
+        image=f"/v1/maps/{record.id}?format=png",
         source=record.source,
         bytes=record.bytes,
         created_at=record.created_at,
@@ -117,7 +130,8 @@ def stored_info(record: MapRecord) -> MapInfo:
     summary="List the built-in and the stored maps",
 )
 def list_maps(store: StoreDep) -> list[MapInfo]:
-    """The built-in maps with their reference cases, then the stored maps, newest first."""
+    """The built-in maps with their reference cases, then the stored maps, newest first (each
+    with the link of its PNG image; the first listing reads the built-in maps' files)."""
     builtins = [builtin_info(m) for m in BUILTIN_MAPS.values()]
     return builtins + [stored_info(r) for r in store.list_maps()]
 
@@ -135,7 +149,7 @@ def _from_json(body: bytes, settings: Settings) -> tuple[GridMap, str]:
 
 
 def _from_map_server(
-    yaml: bytes, image: bytes, unknown_is_blocked: bool, settings: Settings
+    yaml: bytes, image: bytes, unknown_is_blocked: bool, settings: Settings, source: str
 ) -> tuple[GridMap, str]:
     size = png_size(image)
     if size is not None and size[0] * size[1] > settings.max_cells:
@@ -149,10 +163,10 @@ def _from_map_server(
             )
         )
     try:
-        text = yaml.decode()
-        grid = GridMap.from_map_server(
-            text, image, unknown_is_blocked=unknown_is_blocked, max_cells=settings.max_cells
+        occupancy = map_server_occupancy(
+            yaml.decode(), image, source=source, max_cells=settings.max_cells
         )
+        grid = occupancy.grid(unknown_is_blocked=unknown_is_blocked)
     except MapError as exc:
         if exc.field == "map.cells":
             too_large = RequestError(
@@ -163,15 +177,13 @@ def _from_map_server(
         raise problem(RequestError(str(exc), field), field) from exc
     except UnicodeDecodeError as exc:
         raise problem(RequestError(f"the YAML is not UTF-8 text: {exc}", "body.yaml")) from exc
-    except (ValueError, OSError) as exc:  # a malformed PGM header, an image Pillow cannot read
-        detail = f"cannot read the image: {exc}"
-        raise problem(RequestError(detail, "body.image")) from exc
     return grid, "map_server"
 
 
 async def _form_upload(request: Request, settings: Settings) -> tuple[GridMap, str]:
     form = await request.form(max_files=2, max_fields=3)
     parts: dict[str, bytes] = {}
+    source = "the uploaded map YAML"
     for name in ("yaml", "image"):
         value = form.get(name)
         if value is None:
@@ -183,6 +195,8 @@ async def _form_upload(request: Request, settings: Settings) -> tuple[GridMap, s
                 invalid=[(f"body.{name}", "Field required")],
             )
         parts[name] = await value.read() if isinstance(value, UploadFile) else value.encode()
+        if name == "yaml" and isinstance(value, UploadFile) and value.filename:
+            source = f"the uploaded {value.filename}"
     flag = form.get("unknown_is_blocked", "true")
     if not isinstance(flag, str) or flag.lower() not in ("true", "false", "1", "0"):
         raise ProblemError(
@@ -194,7 +208,7 @@ async def _form_upload(request: Request, settings: Settings) -> tuple[GridMap, s
         )
     unknown = flag.lower() in ("true", "1")
     return await run_in_threadpool(
-        _from_map_server, parts["yaml"], parts["image"], unknown, settings
+        _from_map_server, parts["yaml"], parts["image"], unknown, settings, source
     )
 
 
@@ -254,6 +268,45 @@ async def create_map(
         status_code=201 if created else 200,
         headers={"Location": f"/v1/maps/{record.id}"},
     )
+
+
+BuiltinName = Annotated[
+    Literal[tuple(BUILTIN_MAPS)],  # type: ignore[valid-type]
+    Path(description="a built-in map's name (GET /v1/maps lists them)"),
+]
+
+
+@functools.cache
+def builtin_png(name: str) -> bytes:
+    """A built-in map's trinary PNG, made once per process."""
+    return BUILTIN_MAPS[name].occupancy.trinary_png()
+
+
+@router.get(
+    "/builtin/{name}",
+    operation_id="getBuiltinMap",
+    response_model=MapInfo,
+    summary="A built-in map's metadata, or the map as a PNG",
+    responses={
+        200: {
+            "content": {"image/png": {}},
+            "description": "the metadata; with format=png the map as map_server's trinary "
+            "image (occupied 0, free 254, unknown 205), a pixel per cell, north up",
+        },
+        422: problem_doc(422, "no such built-in map, or a bad format"),
+    },
+)
+async def get_builtin_map(
+    name: BuiltinName,
+    format: Annotated[
+        Literal["json", "png"], Query(description="json: metadata; png: the map image")
+    ] = "json",
+) -> Response:
+    builtin = BUILTIN_MAPS[name]
+    if format == "png":
+        return Response(await run_in_threadpool(builtin_png, name), media_type="image/png")
+    info = await run_in_threadpool(builtin_info, builtin)
+    return JSONResponse(info.model_dump(mode="json"))
 
 
 @router.get(
