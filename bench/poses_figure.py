@@ -15,7 +15,7 @@ import argparse
 import math
 import random
 
-from real_maps import SHARED, load, nav2_pairs
+from real_maps import nav2_pairs, shipped
 
 from planner_core.planning import PlanSettings, plan
 from planner_core.plots import plot_poses
@@ -32,7 +32,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", default="docs/poses.png")
     args = parser.parse_args()
-    grid = load(SHARED / "maps" / "tb3_sandbox.yaml")
+    grid, _ = shipped("tb3_sandbox")
     start, goal = nav2_pairs(grid, 1, RADIUS, random.Random(33))[0]
     results, labels = [], []
     for heading, label in HEADINGS:

@@ -1,9 +1,9 @@
 """Plans on real robot maps and random grids, every path re-checked independently.
 
-Maps: Nav2's map_server maps in ../shared/maps (tb3_sandbox 384 x 384, the planner benchmark
-fields 100by100_10 and 100by100_15, 2000 x 2000, all 0.05 m cells), and random 16 x 16 maps
-with 20 % of their cells blocked in the paper's units (10-unit cells). Start/goal pairs are
-drawn as Nav2's planner benchmark draws them (its ``metrics.py``, ../shared/maps/README.md):
+Maps: Nav2's map_server maps shipped as built-in maps (``planner_core/maps/data``: tb3_sandbox
+384 x 384, the planner benchmark fields 100by100_10 and 100by100_15, 2000 x 2000, all 0.05 m
+cells), and random 16 x 16 maps with 20 % of their cells blocked in the paper's units (10-unit
+cells). Start/goal pairs are drawn as Nav2's planner benchmark draws them (its ``metrics.py``):
 ``random.seed(33)``, a random cell at least 100 cells from the border whose costmap cost is
 below 210, a second one the same way more than 3 m from the first, kept when both lie in one
 connected region of the map inflated by the robot radius. The costmap cost is Nav2's
@@ -18,9 +18,10 @@ the robot radius), of each plan's max |kappa| and max |d kappa / ds|, and the la
 of kappa and d kappa / ds at any joint (composite curves).
 
 Every result is written as the API's plan-result JSON and checked by
-``../shared/tools/check_path.py MAP.yaml RESULT.json --radius R`` (a dense re-check against
-the raw map that does not use this project's code). "Truly feasible" means the planner says
-feasible and the check agrees; a "false claim" is a feasible verdict the check rejects.
+``tools/check_path.py MAP.yaml RESULT.json --radius R`` (the curve rebuilt from its control
+points, sampled densely and checked against the raw map, read without this project's code).
+"Truly feasible" means the planner says feasible and the check agrees; a "false claim" is a
+feasible verdict the check rejects.
 
 Run: python bench/real_maps.py [--pairs 20] [--random-maps 50] [--methods auto,bezier,composite]
 """
@@ -43,12 +44,12 @@ from pathlib import Path
 import numpy as np
 from scipy import ndimage
 
-from planner_core.contract.schema import plan_result_json
-from planner_core.maps.grid import GridMap
+from planner_core.contract import plan_result_json
+from planner_core.maps import BUILTIN_MAPS, GridMap, read_map_server_occupancy
 from planner_core.maps.route import grid_path
 from planner_core.planning import PlanSettings, plan
 
-SHARED = Path(__file__).resolve().parents[2] / "shared"
+CHECKER = Path(__file__).resolve().parents[1] / "tools" / "check_path.py"
 REAL_MAPS = ("tb3_sandbox", "100by100_10", "100by100_15")
 
 
@@ -62,9 +63,15 @@ class Pair:
 
 
 def load(yaml: Path) -> GridMap:
-    text = yaml.read_text()
-    image = next(line.split(":", 1)[1].strip() for line in text.splitlines() if "image" in line)
-    return GridMap.from_map_server(text, (yaml.parent / image).read_bytes())
+    """A map_server map as plans see it (unknown cells blocked)."""
+    return read_map_server_occupancy(yaml).grid()
+
+
+def shipped(name: str) -> tuple[GridMap, Path]:
+    """A built-in ROS map's grid and its map_server YAML."""
+    builtin = BUILTIN_MAPS[name]
+    assert builtin.yaml is not None, f"{name} is not a map_server map"
+    return builtin.grid, builtin.yaml
 
 
 def nav2_pairs(grid: GridMap, count: int, radius: float, rng: random.Random) -> list[tuple]:
@@ -127,9 +134,9 @@ def shortest_grid_length(grid: GridMap, start: tuple, goal: tuple, radius: float
 
 
 def check(yaml: Path, result_json: Path, radius: float) -> dict:
-    tool = SHARED / "tools" / "check_path.py"
+    """``tools/check_path.py``'s verdict on a written plan result."""
     run = subprocess.run(
-        [sys.executable, str(tool), str(yaml), str(result_json), "--radius", str(radius)],
+        [sys.executable, str(CHECKER), str(yaml), str(result_json), "--radius", str(radius)],
         capture_output=True,
         text=True,
         timeout=600,
@@ -179,8 +186,8 @@ def main() -> None:
     sets: dict[str, list[Pair]] = {}
     grids: dict[Path, GridMap] = {}
     for name in [m for m in args.maps.split(",") if m]:
-        yaml = SHARED / "maps" / f"{name}.yaml"
-        grids[yaml] = load(yaml)
+        grid, yaml = shipped(name)
+        grids[yaml] = grid
         drawn = nav2_pairs(grids[yaml], args.pairs, args.radius, rng)
         sets[name] = [Pair(name, yaml, a, b, args.radius) for a, b in drawn]
     if args.random_maps:

@@ -14,7 +14,7 @@ it would put the robot inside the inflated obstacles, and a heading error of
 
 and drives on along the replan. Reported per map: p50/p95 of both times and their ratio, the
 feasible share of each (the planner's exact verdict; every ``--check-every``-th replan is also
-written as the API's plan result and checked by ``../shared/tools/check_path.py``), replans
+written as the API's plan result and checked by ``tools/check_path.py``), replans
 infeasible where the fresh plan was feasible, and how much the path changes between
 consecutive answers of each: the largest lateral jump, the Hausdorff distance between the
 new path and the previous one's part from the robot on.
@@ -30,15 +30,14 @@ import math
 import os
 import random
 import statistics
-import subprocess
-import sys
 import tempfile
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
-from real_maps import SHARED, load, nav2_pairs
+from real_maps import check as check_file
+from real_maps import nav2_pairs, shipped
 from scipy.spatial import cKDTree
 
 from planner_core.contract.schema import plan_result_json
@@ -134,17 +133,10 @@ def jump(previous: PlanResult, new: PlanResult) -> float:
 
 
 def check(yaml: Path, result: PlanResult, radius: float, folder: Path, tag: str) -> bool:
-    """``check_path.py`` on the API's plan result of ``result``."""
+    """``tools/check_path.py`` on the API's plan result of ``result``."""
     target = folder / f"{tag}.json"
     target.write_text(json.dumps(plan_result_json(result)))
-    tool = SHARED / "tools" / "check_path.py"
-    run = subprocess.run(
-        [sys.executable, str(tool), str(yaml), str(target), "--radius", str(radius)],
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
-    return bool(json.loads(run.stdout)["ok"])
+    return bool(check_file(yaml, target, radius)["ok"])
 
 
 def drive(
@@ -271,8 +263,7 @@ def main() -> None:
     print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     first_run: tuple[GridMap, Run] | None = None
     for name in [m for m in args.maps.split(",") if m]:
-        yaml = SHARED / "maps" / f"{name}.yaml"
-        grid = load(yaml)
+        grid, yaml = shipped(name)
         runs = []
         for index, (start, goal) in enumerate(nav2_pairs(grid, args.pairs, args.radius, rng)):
             runs.append(drive(f"{name}/{index}", grid, yaml, start, goal, args, folder))
