@@ -1,8 +1,10 @@
 """The web page in a real browser: headless Chromium (Debian's package) driven by Playwright.
 
 A live server with an API key serves the page; the tests plan case I and check what is drawn,
-show the API's problem for a start in a blocked cell, enter the key, and upload map_server maps
-(the page's PGM and PNG reading must send exactly the map the CLI reads). Skipped when
+show the API's problem for a start in a blocked cell, enter the key, upload map_server maps
+(the page's PGM and PNG reading must send exactly the map the CLI reads), and load the built-in
+tb3_sandbox: the view fits its known part and the robot radius' zone is shaded
+(``PLANNER_PAGE_SCREENSHOT=docs/page-tb3.png`` saves the page with its plan). Skipped when
 Playwright or Chromium is missing, unless PLANNER_REQUIRE_BROWSER=1 (set by .ci/run).
 """
 
@@ -123,7 +125,8 @@ def test_plan_case_i_draws_both_paths(browser: Any, server: LiveServer, tmp_path
     view = Page(browser, server)
     page = view.page
     options = page.locator("#map-select option").all_inner_texts()
-    assert options == ["paper_fig3 (built-in)"]  # not the stored map the fixture added
+    built_in = ["paper_fig3", "tb3_sandbox", "100by100_10", "100by100_15"]
+    assert options == [f"{name} (built-in)" for name in built_in]  # not the stored map
     methods = page.locator('[data-plan="A"][data-field="curve.method"] option').all_inner_texts()
     assert {"bezier", "cubic_segments"} <= set(methods)
     assert view.pixels("map", RED) == 0
@@ -225,5 +228,46 @@ def test_uploaded_map_server_map(
     assert body["start"] == {"x": -0.62, "y": 0.47} and body["search"] == {"inflation_radius": 0.1}
     page.wait_for_selector("#verdict-A", timeout=120_000)
     assert page.inner_text("#verdict-A") == "feasible"
+    assert view.errors == []
+    view.close()
+
+
+FREE_RGB, INFLATED_RGB = (255, 255, 255), (247, 212, 190)
+
+
+def test_builtin_tb3_sandbox_fills_the_view_with_its_inflated_zone(
+    browser: Any, server: LiveServer
+) -> None:
+    view = Page(browser, server)
+    page = view.page
+    page.select_option("#map-select", "builtin:tb3_sandbox")
+    page.wait_for_function("document.getElementById('map-info').textContent.startsWith('384 ×')")
+    assert page.input_value("#robot-radius") == "0.22"  # the map's robot radius
+    assert page.input_value("#start-x") == "-0.775" and page.input_value("#goal-y") == "-1.725"
+    page.wait_for_timeout(300)
+    canvas = page.locator("#map").evaluate("c => c.width * c.height")
+    known = view.pixels("map", FREE_RGB) + view.pixels("map", INFLATED_RGB)
+    # The known part (8773 of 147456 cells: a 6 % island if the whole grid were fitted) fills it.
+    assert known > 0.3 * canvas, (known, canvas)
+    shaded = view.pixels("map", INFLATED_RGB)
+    assert shaded > 0.05 * canvas
+    page.fill("#robot-radius", "0")
+    page.wait_for_timeout(300)
+    assert view.pixels("map", INFLATED_RGB) == 0
+    page.fill("#robot-radius", "0.22")
+    page.click("#compare")  # one plan
+    with page.expect_request(lambda r: r.url.endswith("/v1/plans") and r.method == "POST") as sent:
+        page.click("#plan")
+    body = sent.value.post_data_json
+    assert body["map"] == {"builtin": "tb3_sandbox"}
+    assert body["search"] == {"inflation_radius": 0.22}
+    page.wait_for_selector("#verdict-A", timeout=120_000)
+    assert page.inner_text("#verdict-A") == "feasible"
+    page.wait_for_function("document.getElementById('map').dataset.pathPoints?.includes('A')")
+    assert view.pixels("map", RED) > 200
+    target = os.environ.get("PLANNER_PAGE_SCREENSHOT")
+    if target:
+        page.wait_for_timeout(300)
+        page.screenshot(path=target)
     assert view.errors == []
     view.close()

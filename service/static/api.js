@@ -38,6 +38,17 @@ export class Api {
 
   async get(path, signal) { return (await this.request("GET", path, undefined, signal)).payload; }
 
+  /** The bytes of a binary answer (a map's PNG image). */
+  async bytes(path, signal) {
+    const response = await fetch(this.base + path, { headers: this.headers(), signal });
+    if (!response.ok) {
+      const problem = (response.headers.get("content-type") || "").includes("json") ? await response.json()
+        : { title: response.statusText, status: response.status };
+      throw new ProblemError(problem);
+    }
+    return new Uint8Array(await response.arrayBuffer());
+  }
+
   /** The OpenAPI document (served without the key). */
   openapi() { return this.get("/openapi.json"); }
   maps() { return this.get("/v1/maps"); }

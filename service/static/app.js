@@ -12,7 +12,7 @@ const charts = [
   new Chart($("kappa"), (s) => { view.highlight = s; view.draw(); }),
   new Chart($("dkappa"), (s) => { view.highlight = s; view.draw(); }),
 ];
-const state = { catalogue: [], uploaded: null, running: null, results: {}, jobs: {} };
+const state = { catalogue: [], images: {}, uploaded: null, running: null, results: {}, jobs: {}, choosing: 0 };
 const KEY_STORAGE = "pathplan.apiKey";
 
 // -- problems and status ------------------------------------------------------------------
@@ -78,7 +78,7 @@ async function loadOpenApi() {
 
 async function loadCatalogue() {
   const [listed, algorithms] = await Promise.all([api.maps(), api.algorithms()]);
-  const maps = listed.filter((m) => m.kind === "builtin"); // stored maps carry no cell list
+  const maps = listed.filter((m) => m.kind === "builtin"); // the page lists the built-in maps
   state.catalogue = maps;
   for (const select of document.querySelectorAll('[data-field="optimizer.algorithm"]')) {
     fillSelect(select, [["", "default"], ...algorithms.map((a) => [a.name, a.name])], select.value);
@@ -88,7 +88,7 @@ async function loadCatalogue() {
   const options = maps.map((m) => [`builtin:${m.name}`, `${m.name} (built-in)`]);
   if (state.uploaded) options.push(["uploaded", state.uploaded.name]);
   fillSelect(select, options, previous);
-  if (!view.model) chooseMap(select.value);
+  if (!view.model) await chooseMap(select.value);
 }
 
 async function connect() {
@@ -104,18 +104,29 @@ async function connect() {
 
 // -- the map ----------------------------------------------------------------------------
 
-function chooseMap(value) {
+/** Show a map of the list: the uploaded one, or a built-in one read from its PNG image. */
+async function chooseMap(value) {
+  const choice = ++state.choosing;
   let model;
   if (value === "uploaded") model = state.uploaded;
   else {
     const info = state.catalogue.find((m) => `builtin:${m.name}` === value);
     if (!info) return;
-    model = fromCatalogue(info);
+    try {
+      state.images[info.name] ??= await api.bytes(info.image);
+      model = await fromCatalogue(info, state.images[info.name]);
+    } catch (error) {
+      showProblem(error, `Map ${info.name}: `);
+      return;
+    }
   }
-  setModel(model);
+  if (choice === state.choosing) setModel(model); // a later choice wins
 }
 
 function setModel(model) {
+  if (model.robotRadius !== null) $("robot-radius").value = model.robotRadius; // a built-in's
+  view.radius = $("robot-radius").valueAsNumber || 0;
+  view.unknownBlocked = $("unknown-blocked").checked;
   view.setModel(model);
   state.results = {};
   renderResults();
@@ -167,7 +178,7 @@ function paint(wx, wy, value) {
   const r0 = Math.max(0, row - radius), r1 = Math.min(model.height - 1, row + radius);
   for (let r = r0; r <= r1; r += 1) for (let c = c0; c <= c1; c += 1) model.cells[r * model.width + c] = value;
   model.edited = true;
-  view.paintCells(c0, r0, c1, r1);
+  view.cellsChanged(c0, r0, c1, r1);
 }
 
 function installPointer() {
@@ -433,7 +444,8 @@ function installControls() {
   for (const which of ["start", "goal"]) {
     for (const axis of ["x", "y"]) $(`${which}-${axis}`).addEventListener("input", () => pointFromInputs(which));
   }
-  $("robot-radius").addEventListener("input", () => { view.radius = $("robot-radius").valueAsNumber || 0; view.draw(); });
+  $("robot-radius").addEventListener("input", () => view.setRadius($("robot-radius").valueAsNumber || 0));
+  $("unknown-blocked").addEventListener("change", () => view.setUnknownBlocked($("unknown-blocked").checked));
   $("compare").addEventListener("change", () => document.body.classList.toggle("single", !$("compare").checked));
   $("plan").addEventListener("click", runPlans);
   $("cancel").addEventListener("click", cancelPlans);

@@ -1,20 +1,42 @@
 // Maps in the page: one model (cells 0 free, 100 occupied, -1 unknown; row 0 at the bottom,
-// cell = row * width + col as in the API), read from the catalogue, a map_server YAML + PGM/PNG,
-// a request's map JSON, or made blank; and sent to the API as a ROS OccupancyGrid object.
+// cell = row * width + col as in the API), read from the catalogue (a built-in map's trinary
+// PNG), a map_server YAML + PGM/PNG, a request's map JSON, or made blank; sent to the API as a
+// ROS OccupancyGrid object. Also the zone a robot radius inflates around the blocked cells.
 
 export const FREE = 0;
 export const OCCUPIED = 100;
 export const UNKNOWN = -1;
 
 export class GridModel {
-  constructor({ name, width, height, resolution, origin = { x: 0, y: 0 }, cells, builtin = null, cases = {} }) {
-    Object.assign(this, { name, width, height, resolution, origin, cells, builtin, cases });
+  constructor({ name, width, height, resolution, origin = { x: 0, y: 0 }, cells, builtin = null, cases = {}, robotRadius = null }) {
+    Object.assign(this, { name, width, height, resolution, origin, cells, builtin, cases, robotRadius });
     this.edited = false;
   }
 
   get extent() {
     const { x, y } = this.origin;
     return { x0: x, y0: y, x1: x + this.width * this.resolution, y1: y + this.height * this.resolution };
+  }
+
+  /** The extent of the cells that are not unknown (the whole map when none is known). */
+  get knownExtent() {
+    const { width, height, cells, resolution, origin } = this;
+    let c0 = width, c1 = -1, r0 = height, r1 = -1;
+    for (let row = 0; row < height; row += 1) {
+      const line = row * width;
+      for (let col = 0; col < width; col += 1) {
+        if (cells[line + col] === UNKNOWN) continue;
+        if (col < c0) c0 = col;
+        if (col > c1) c1 = col;
+        if (row < r0) r0 = row;
+        r1 = row;
+      }
+    }
+    if (c1 < 0) return this.extent;
+    return {
+      x0: origin.x + c0 * resolution, x1: origin.x + (c1 + 1) * resolution,
+      y0: origin.y + r0 * resolution, y1: origin.y + (r1 + 1) * resolution,
+    };
   }
 
   /** Cell number of a point, or -1 outside the map. */
@@ -37,14 +59,76 @@ export class GridModel {
   }
 }
 
-/** A built-in map as ``GET /v1/maps`` lists it. */
-export function fromCatalogue(info) {
-  const cells = new Int8Array(info.width * info.height);
-  for (const cell of info.blocked) cells[cell] = OCCUPIED;
+/**
+ * Cells (row 0 at the bottom) of grey levels (row 0 at the top) read as map_server's trinary
+ * mode: ``p = (255 - v) / 255`` (``v / 255`` with ``negate``), occupied when
+ * ``p > occupied``, free when ``p < free``, unknown otherwise.
+ */
+export function trinaryCells(width, height, grey, { negate = false, occupied = 0.65, free = 0.196 } = {}) {
+  const cells = new Int8Array(width * height);
+  for (let row = 0; row < height; row += 1) {
+    const source = (height - 1 - row) * width;
+    for (let col = 0; col < width; col += 1) {
+      const v = grey[source + col] / 255;
+      const p = negate ? v : 1 - v;
+      cells[row * width + col] = p > occupied ? OCCUPIED : p < free ? FREE : UNKNOWN;
+    }
+  }
+  return cells;
+}
+
+/** A built-in map as ``GET /v1/maps`` lists it, with the bytes of its ``image`` (a trinary PNG). */
+export async function fromCatalogue(info, png) {
+  const { width, height, grey } = await readPng(png);
+  if (width !== info.width || height !== info.height) throw new Error(`${info.name}: the image is ${width} × ${height}, the map ${info.width} × ${info.height}`);
   return new GridModel({
-    name: info.name, width: info.width, height: info.height, resolution: info.cell_size,
-    cells, builtin: info.name, cases: info.cases,
+    name: info.name, width, height, resolution: info.cell_size, origin: { ...info.origin },
+    cells: trinaryCells(width, height, grey), builtin: info.name, cases: info.cases,
+    robotRadius: info.robot_radius ?? 0,
   });
+}
+
+/**
+ * The zone a robot of ``radius`` inflates: cells that are not blocked but whose square is
+ * nearer than ``radius`` to a blocked cell's square (as the planner's ``GridMap.inflate``).
+ * Written into ``zone`` (1 inside, 0 outside) for the cells of the column/row rectangle
+ * ``c0..c1 x r0..r1``; unknown cells count as blocked when ``unknownBlocked``.
+ */
+export function inflate(model, radius, unknownBlocked, zone, c0 = 0, r0 = 0, c1 = model.width - 1, r1 = model.height - 1) {
+  const { width, height, cells, resolution } = model;
+  const blocked = (i) => cells[i] === OCCUPIED || (unknownBlocked && cells[i] === UNKNOWN);
+  for (let row = r0; row <= r1; row += 1) zone.fill(0, row * width + c0, row * width + c1 + 1);
+  if (!(radius > 0)) return;
+  const reach = Math.ceil(radius / resolution);
+  const offsets = [];
+  for (let dy = -reach; dy <= reach; dy += 1) {
+    for (let dx = -reach; dx <= reach; dx += 1) {
+      const gap = Math.hypot(Math.max(Math.abs(dx) - 1, 0), Math.max(Math.abs(dy) - 1, 0)) * resolution;
+      if ((dx || dy) && gap < radius) offsets.push([dx, dy]);
+    }
+  }
+  const rows = [Math.max(0, r0 - reach), Math.min(height - 1, r1 + reach)];
+  const cols = [Math.max(0, c0 - reach), Math.min(width - 1, c1 + reach)];
+  for (let row = rows[0]; row <= rows[1]; row += 1) {
+    for (let col = cols[0]; col <= cols[1]; col += 1) {
+      const cell = row * width + col;
+      if (!blocked(cell)) continue;
+      let edge = false; // only a blocked cell beside a free one can be the nearest to a free cell
+      for (let dy = -1; dy <= 1 && !edge; dy += 1) {
+        for (let dx = -1; dx <= 1 && !edge; dx += 1) {
+          const r = row + dy, c = col + dx;
+          edge = r >= 0 && c >= 0 && r < height && c < width && !blocked(r * width + c);
+        }
+      }
+      if (!edge) continue;
+      for (const [dx, dy] of offsets) {
+        const r = row + dy, c = col + dx;
+        if (r < r0 || r > r1 || c < c0 || c > c1) continue;
+        const target = r * width + c;
+        if (!blocked(target)) zone[target] = 1;
+      }
+    }
+  }
 }
 
 export function blank(width, height, resolution) {
@@ -75,11 +159,25 @@ export function fromMapJson(value, name) {
   throw new Error(`${name}: not a map (an OccupancyGrid with info and data, occupancy rows, or width/height/blocked)`);
 }
 
-/** The flat ``key: value`` YAML of map_server (numbers, strings, [lists]). */
+/** A YAML line without its comment: a ``#`` at the start or after a space, outside quotes. */
+function uncomment(line) {
+  let quote = null;
+  for (let i = 0; i < line.length; i += 1) {
+    const ch = line[i];
+    if (quote) { if (ch === quote) quote = null; } else if (ch === "'" || ch === '"') quote = ch;
+    else if (ch === "#" && (i === 0 || /\s/.test(line[i - 1]))) return line.slice(0, i);
+  }
+  return line;
+}
+
+/**
+ * The flat ``key: value`` YAML map_server files are written in (numbers, strings, [lists] on
+ * one line). The service reads any YAML (PyYAML); the page reads this common form.
+ */
 export function parseMapYaml(text) {
   const meta = {};
   for (const raw of text.split(/\r?\n/)) {
-    const line = raw.split("#")[0].trim();
+    const line = uncomment(raw).trim();
     if (!line) continue;
     const colon = line.indexOf(":");
     if (colon < 0) throw new Error(`cannot read map YAML line ${JSON.stringify(raw)}`);
@@ -140,7 +238,7 @@ export async function readPng(bytes) {
 }
 
 /**
- * A map_server map (trinary mode, as ``GridMap.from_map_server`` and map_server read it):
+ * A map_server map (trinary mode, as ``planner_core.maps.formats`` and map_server read it):
  * ``p = (255 - v) / 255`` (``v / 255`` with ``negate``), occupied when ``p > occupied_thresh``,
  * free when ``p < free_thresh``, unknown otherwise; image row 0 is the top of the map.
  */
@@ -158,15 +256,7 @@ export async function fromMapServer(yamlText, images, name) {
   const negate = Number(meta.negate ?? 0) !== 0;
   const isPgm = bytes[0] === 0x50 && (bytes[1] === 0x35 || bytes[1] === 0x32);
   const { width, height, grey } = isPgm ? readPgm(bytes) : await readPng(bytes);
-  const cells = new Int8Array(width * height);
-  for (let row = 0; row < height; row += 1) {
-    const source = (height - 1 - row) * width;
-    for (let col = 0; col < width; col += 1) {
-      const v = grey[source + col] / 255;
-      const p = negate ? v : 1 - v;
-      cells[row * width + col] = p > occupied ? OCCUPIED : p < free ? FREE : UNKNOWN;
-    }
-  }
+  const cells = trinaryCells(width, height, grey, { negate, occupied, free });
   return new GridModel({ name, width, height, resolution, origin: { x: origin[0], y: origin[1] }, cells });
 }
 

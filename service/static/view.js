@@ -1,10 +1,13 @@
-// Drawing: the map as one image (an ImageData the size of the grid, scaled without smoothing),
-// the plans over it (control polygon, path, collisions), start and goal; and the profiles.
+// Drawing: the map as one image (an ImageData the size of the grid, scaled without smoothing,
+// the zone the robot radius inflates shaded), the plans over it (control polygon, path,
+// collisions), start and goal; and the profiles.
 
-import { OCCUPIED, UNKNOWN } from "./mapfile.js";
+import { inflate, OCCUPIED, UNKNOWN } from "./mapfile.js";
 
 export const COLOURS = { A: "#d62728", B: "#1f77b4" };
-const CELL_RGB = { free: [255, 255, 255], occupied: [38, 42, 48], unknown: [205, 210, 218] };
+const CELL_RGB = {
+  free: [255, 255, 255], occupied: [38, 42, 48], unknown: [205, 210, 218], inflated: [247, 212, 190],
+};
 
 function fitCanvas(canvas) {
   const ratio = window.devicePixelRatio || 1;
@@ -24,6 +27,8 @@ export class MapView {
     this.start = null;
     this.goal = null;
     this.radius = 0;
+    this.unknownBlocked = true;
+    this.zone = null;
     this.highlight = null;
     this.view = { cx: 0, cy: 0, scale: 1 };
     this.pending = false;
@@ -36,8 +41,31 @@ export class MapView {
     this.image = image;
     this.imageContext = image.getContext("2d");
     this.pixels = this.imageContext.createImageData(model.width, model.height);
-    this.paintCells(0, 0, model.width - 1, model.height - 1);
+    this.zone = new Uint8Array(model.width * model.height);
+    this.cellsChanged(0, 0, model.width - 1, model.height - 1);
     this.fit();
+  }
+
+  /** Shade the zone a robot of this radius inflates (0: none). */
+  setRadius(radius) {
+    this.radius = radius > 0 ? radius : 0;
+    if (this.model) this.cellsChanged(0, 0, this.model.width - 1, this.model.height - 1);
+  }
+
+  /** Whether unknown cells are obstacles (and so inflate). */
+  setUnknownBlocked(flag) {
+    this.unknownBlocked = flag;
+    if (this.model) this.cellsChanged(0, 0, this.model.width - 1, this.model.height - 1);
+  }
+
+  /** Cells of a column/row rectangle changed: their inflated zone, then the pixels around. */
+  cellsChanged(col0, row0, col1, row1) {
+    const { width, height, resolution } = this.model;
+    const reach = Math.ceil(this.radius / resolution);
+    const [c0, r0] = [Math.max(0, col0 - reach), Math.max(0, row0 - reach)];
+    const [c1, r1] = [Math.min(width - 1, col1 + reach), Math.min(height - 1, row1 + reach)];
+    inflate(this.model, this.radius, this.unknownBlocked, this.zone, c0, r0, c1, r1);
+    this.paintCells(c0, r0, c1, r1);
   }
 
   /** Refresh the image's pixels of the cells in a column/row rectangle. */
@@ -48,7 +76,8 @@ export class MapView {
       const line = (height - 1 - row) * width;
       for (let col = col0; col <= col1; col += 1) {
         const value = cells[row * width + col];
-        const rgb = value === OCCUPIED ? CELL_RGB.occupied : value === UNKNOWN ? CELL_RGB.unknown : CELL_RGB.free;
+        const rgb = value === OCCUPIED ? CELL_RGB.occupied : value === UNKNOWN ? CELL_RGB.unknown
+          : this.zone[row * width + col] ? CELL_RGB.inflated : CELL_RGB.free;
         const at = 4 * (line + col);
         data[at] = rgb[0]; data[at + 1] = rgb[1]; data[at + 2] = rgb[2]; data[at + 3] = 255;
       }
@@ -58,10 +87,11 @@ export class MapView {
     this.draw();
   }
 
+  /** Fit the view to the known part of the map (a ROS map is often mostly unknown). */
   fit() {
     if (!this.model) return;
     const { width, height } = this.canvas.getBoundingClientRect();
-    const { x0, y0, x1, y1 } = this.model.extent;
+    const { x0, y0, x1, y1 } = this.model.knownExtent;
     this.view = { cx: (x0 + x1) / 2, cy: (y0 + y1) / 2, scale: 0.96 * Math.min(width / (x1 - x0), height / (y1 - y0)) };
     this.draw();
   }
