@@ -394,7 +394,7 @@ PLAN_EPILOG = """\
 examples:
   pathplan plan --case I --seed 1 --compare --plot case-I.png
   pathplan plan --map tb3_sandbox --case nav2 --seed 1 --out result.json
-  pathplan plan --map my_map.yaml --start=-2,-0.5 --goal 1.5,1 \\
+  pathplan plan --map planner_core/maps/data/tb3_sandbox.yaml --start=-2,-0.5 --goal 1.5,1 \\
       --set search.inflation_radius=0.22 --out result.json
   pathplan plan --request examples/req.json --set curve.control_points=9
   pathplan plan --map tb3_sandbox --start=-1.6,-0.55,1.57 --goal=1.6,0.55,0 \\
