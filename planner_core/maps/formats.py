@@ -108,9 +108,11 @@ class Occupancy:
         }
 
     def trinary_png(self) -> bytes:
-        """The map as map_saver writes a trinary image: 0 occupied, 254 free, 205 otherwise;
-        a pixel per cell, north up (so it reads back as these values in trinary mode)."""
-        grey = np.where(self.values >= 65, 0, np.where(self.values == 0, 254, 205))
+        """The map as map_saver writes a trinary image (its thresholds 0.65 and 0.196): 0 where
+        occupied, 254 where free, 205 where unknown or between; a pixel per cell, north up (a
+        trinary map reads back as the same values)."""
+        free = (self.values >= 0) & (self.values <= 19)
+        grey = np.where(self.values >= 65, 0, np.where(free, 254, 205))
         buffer = io.BytesIO()
         Image.fromarray(grey[::-1].astype(np.uint8)).save(buffer, format="PNG", optimize=True)
         return buffer.getvalue()
