@@ -40,7 +40,7 @@ from real_maps import check as check_file
 from real_maps import nav2_pairs, shipped
 from scipy.spatial import cKDTree
 
-from planner_core.contract.schema import plan_result_json
+from planner_core import contract
 from planner_core.geometry.poses import Pose
 from planner_core.maps.grid import GridMap
 from planner_core.planning import PlanResult, PlanSettings, plan, replan
@@ -135,7 +135,7 @@ def jump(previous: PlanResult, new: PlanResult) -> float:
 def check(yaml: Path, result: PlanResult, radius: float, folder: Path, tag: str) -> bool:
     """``tools/check_path.py`` on the API's plan result of ``result``."""
     target = folder / f"{tag}.json"
-    target.write_text(json.dumps(plan_result_json(result)))
+    target.write_text(json.dumps(contract.PlanResult.from_plan(result).model_dump(mode="json")))
     return bool(check_file(yaml, target, radius)["ok"])
 
 

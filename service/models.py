@@ -1,7 +1,7 @@
 """Job, benchmark and catalogue models of the API; plan requests and results are the core's.
 
 The plan's JSON contract (``PlanRequest``, ``PlanResult``) lives in
-:mod:`planner_core.contract.schema`, so the CLI and the API share it; this module adds what only the
+:mod:`planner_core.contract`, so the CLI and the API share it; this module adds what only the
 service has.
 """
 

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from planner_core.contract import plan_result_json
+from planner_core.contract import PlanResult
 from planner_core.maps import read_map_server_occupancy
 from planner_core.planning import PlanSettings, plan
 
@@ -99,7 +99,8 @@ def test_planned_results_checked(tmp_path: Path, method: str) -> None:
     settings = PlanSettings(
         seed=1, method=method, iterations=40, swarm_size=30, inflation_radius=0.1
     )
-    result = plan_result_json(plan(grid, (-0.62, 0.47), (1.58, 0.47), settings))
+    planned = plan(grid, (-0.62, 0.47), (1.58, 0.47), settings)
+    result = PlanResult.from_plan(planned).model_dump(mode="json")
     assert result["feasible"], result["message"]
     code, verdict = _check(tmp_path, result, "--radius", "0.1")
     if method == "cubic_segments":  # the comparison method: curvature jumps at its joints
