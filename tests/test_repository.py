@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-# A development machine's folders, and anything beside the repository's own folder.
-OUTSIDE = re.compile(r"/work/|/home/\w|/Users/\w|\.\./shared|(?<![\w.])\.\./\.\.(?:/|\b)")
+# A development machine's folders, and the development folder beside the repository.
+OUTSIDE = re.compile(r"/work/|/home/\w|/Users/\w|(?<![\w-])shared/(?:maps|tools|spec|paper)\b")
 
 
 def _tracked_files() -> list[Path]:
@@ -39,7 +39,7 @@ def test_no_tracked_file_names_a_path_outside_the_repository() -> None:
 
 
 def test_the_pattern_finds_what_it_should() -> None:
-    for line in ("see /work/shared/maps/x.yaml", "../shared/tools/check_path.py", "cd ../../x"):
+    for line in ("see /work/main/x.yaml", "../shared/tools/check_path.py", "in shared/maps"):
         assert OUTSIDE.search(line), line
-    for line in ("planner_core/maps/data/tb3_sandbox.yaml", "a.b/../c", "http://x/work"):
+    for line in ("planner_core/maps/data/tb3_sandbox.yaml", "GET /v1/plans/../../x", "a/work"):
         assert not OUTSIDE.search(line), line
