@@ -186,31 +186,34 @@ def read_map_server_yaml(text: str, source: str = "map YAML") -> MapServerYaml:
     )
 
 
-def _shades(picture: Image.Image) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
-    """Per pixel, the mean of the colour levels and the alpha level (None without one), 0..1."""
+def _shade_codes(
+    picture: Image.Image, mode: MapServerMode
+) -> tuple[NDArray[np.integer[Any]], int, NDArray[np.bool_] | None]:
+    """Per pixel an integer whose ratio to ``full`` is map_server's shade: the mean of the red,
+    green and blue levels, with the alpha level in the mean in trinary mode; and where the
+    pixel is opaque (None for an image without alpha)."""
     if picture.mode in SIXTEEN_BIT_MODES:
-        grey = np.asarray(picture, dtype=np.float64) / 65535.0
-        return np.clip(grey, 0.0, 1.0), None
+        grey = np.clip(np.asarray(picture, dtype=np.int64), 0, 65535)
+        return grey, 65535, None
     has_alpha = "A" in picture.getbands() or "transparency" in picture.info
     if picture.mode in ("1", "L", "LA"):
-        levels = np.asarray(picture.convert("LA" if has_alpha else "L"), dtype=np.float64)
-        if not has_alpha:
-            return levels / 255.0, None
-        return levels[..., 0] / 255.0, levels[..., 1] / 255.0
-    levels = np.asarray(picture.convert("RGBA" if has_alpha else "RGB"), dtype=np.float64)
-    shade = levels[..., :3].mean(axis=-1) / 255.0
-    return shade, (levels[..., 3] / 255.0 if has_alpha else None)
+        levels = np.asarray(picture.convert("LA" if has_alpha else "L"))
+        colour, weight = (levels[..., 0] if has_alpha else levels), 3  # grey = each of R, G, B
+    else:
+        levels = np.asarray(picture.convert("RGBA" if has_alpha else "RGB"))
+        colour, weight = levels[..., :3].sum(axis=-1, dtype=np.int64), 1
+    alpha = levels[..., -1].astype(np.int64) if has_alpha else None
+    opaque = None if alpha is None else alpha == 255
+    if mode == "trinary" and alpha is not None:
+        return colour.astype(np.int64) * weight + alpha, 4 * 255, opaque
+    return colour, 255 * (3 // weight), opaque
 
 
-def _pixel_values(
-    meta: MapServerYaml, shade: NDArray[np.float64], alpha: NDArray[np.float64] | None
-) -> NDArray[np.int8]:
-    """OccupancyGrid values of the pixels, image rows as they are (map_io.cpp's three modes)."""
+def _values_of_shades(meta: MapServerYaml, shade: NDArray[np.float64]) -> NDArray[np.int8]:
+    """OccupancyGrid values of shades 0..1 in map_io.cpp's three modes (opacity aside)."""
     if meta.mode == "raw":
         level = np.floor(shade * 255.0 + 0.5)
         return np.where(level <= 100, level, UNKNOWN).astype(np.int8)
-    if meta.mode == "trinary" and alpha is not None:
-        shade = (3.0 * shade + alpha) / 4.0
     occ = shade if meta.negate else 1.0 - shade
     occupied, free = meta.occupied_thresh, meta.free_thresh
     values = np.full(shade.shape, UNKNOWN, dtype=np.int8)
@@ -218,14 +221,23 @@ def _pixel_values(
         between = np.rint((occ - free) / (occupied - free) * 100.0)
         middle = (occ >= free) & (occ <= occupied)
         values[middle] = between[middle].astype(np.int8)
-        if alpha is not None:
-            values[alpha < 1.0] = UNKNOWN
-        opaque = alpha is None or alpha >= 1.0
-        values[(occ > occupied) & opaque] = 100
-        values[(occ < free) & opaque] = 0
-        return values
     values[occ > occupied] = 100
     values[occ < free] = 0
+    return values
+
+
+def _pixel_values(
+    meta: MapServerYaml,
+    codes: NDArray[np.integer[Any]],
+    full: int,
+    opaque: NDArray[np.bool_] | None,
+) -> NDArray[np.int8]:
+    """OccupancyGrid values of the pixels, image rows as they are: each possible shade is
+    read once (a table of ``full + 1`` values), then looked up."""
+    table = _values_of_shades(meta, np.arange(full + 1, dtype=np.float64) / full)
+    values = table[codes]
+    if meta.mode == "scale" and opaque is not None:
+        values[~opaque] = UNKNOWN  # scale mode: a pixel that is not opaque is unknown
     return values
 
 
@@ -245,7 +257,7 @@ def map_server_occupancy(
     try:
         with Image.open(io.BytesIO(image)) as picture:
             check_dimensions(*picture.size, max_cells)
-            shade, alpha = _shades(picture)
+            codes, full, opaque = _shade_codes(picture, meta.mode)
     except Image.DecompressionBombError as exc:
         raise MapError(f"{source}: the image is too large: {exc}", "map.cells") from exc
     except (UnidentifiedImageError, OSError, ValueError) as exc:
@@ -253,7 +265,7 @@ def map_server_occupancy(
             raise
         name = meta.image or "the image"
         raise MapError(f"{source}: cannot read {name} as an image: {exc}", "image") from exc
-    values = _pixel_values(meta, shade, alpha)
+    values = _pixel_values(meta, codes, full, opaque)
     return Occupancy(np.ascontiguousarray(values[::-1]), meta.resolution, meta.origin)
 
 
