@@ -223,3 +223,20 @@ def test_trinary_png_reads_back_as_the_same_values() -> None:
     occupancy = BUILTIN_MAPS["tb3_sandbox"].occupancy
     again = map_server_occupancy(HEADER + "negate: 0\n", occupancy.trinary_png())
     assert np.array_equal(again.values, occupancy.values)
+
+
+def test_the_example_files_are_valid_requests_and_maps() -> None:
+    examples = Path(__file__).resolve().parents[1] / "examples"
+    request = PlanRequest.model_validate_json((examples / "req.json").read_text())
+    assert build_map(request.map).name == "paper_fig3"
+    grids = {}
+    for name in ("occupancy-grid.json", "costmap.json"):
+        spec = map_object(str(examples / name))
+        ends = {"start": {"x": 0.3, "y": 0.5}, "goal": {"x": 1.6, "y": 0.5}}
+        grids[name] = build_map(PlanRequest.model_validate({"map": spec, **ends}).map)
+    room, costmap = grids["occupancy-grid.json"], grids["costmap.json"]
+    assert (room.width, room.height) == (costmap.width, costmap.height) == (40, 30)
+    # the costmap blocks the same wall and unknown strip, and its inscribed ring (0.1 m) besides
+    assert not np.any(room.blocked & ~costmap.blocked)
+    assert costmap.blocked.sum() > room.blocked.sum()
+    assert not np.any(costmap.blocked & ~room.inflate(0.1 + 0.05).blocked)
