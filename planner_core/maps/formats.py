@@ -69,7 +69,7 @@ __all__ = [
 MAP_SERVER_MODES = ("trinary", "scale", "raw")
 MapServerMode = Literal["trinary", "scale", "raw"]
 UNKNOWN = -1
-COSTMAP_INSCRIBED, COSTMAP_LETHAL, COSTMAP_UNKNOWN = 253, 254, 255
+COSTMAP_INSCRIBED, COSTMAP_UNKNOWN = 253, 255  # 254 (lethal) is above the inscribed cost
 SIXTEEN_BIT_MODES = ("I;16", "I;16B", "I;16L", "I;16N", "I")
 
 
