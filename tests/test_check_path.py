@@ -59,6 +59,7 @@ ALONG_THE_TOP = [[-0.7, 1.2], [0.1, 1.2], [0.9, 1.2], [1.6, 1.2]]  # 0.2 m from 
 def test_a_clear_straight_path_passes_and_its_clearance_is_exact(tmp_path: Path) -> None:
     code, verdict = _check(tmp_path, _result([ALONG_THE_TOP]), "--radius", "0.1")
     assert code == 0 and verdict["ok"], verdict
+    assert verdict["path_deviation"] < 1e-6  # the path's samples lie on the rebuilt curve
     assert verdict["clearance"] == pytest.approx(0.2, abs=1e-9)  # unknown from y 1.4 and x -0.9
     assert verdict["samples"] > 2.3 / (0.05 / 20)  # dense: a twentieth of a cell apart
     code, verdict = _check(tmp_path, _result([ALONG_THE_TOP]), "--radius", "0.25")
@@ -84,8 +85,8 @@ def test_a_curvature_jump_at_a_joint_is_found(tmp_path: Path) -> None:
 
 
 def test_a_path_that_is_not_its_curve_is_found(tmp_path: Path) -> None:
-    code, verdict = _check(tmp_path, _result([ALONG_THE_TOP], shift=0.02))
-    assert code == 1 and not verdict["path_on_curve"] and verdict["path_deviation"] > 0.015
+    code, verdict = _check(tmp_path, _result([ALONG_THE_TOP], shift=0.002))  # 1/25 of a cell
+    assert code == 1 and not verdict["path_on_curve"] and verdict["path_deviation"] > 0.0015
 
 
 def test_bad_input_exits_2(tmp_path: Path) -> None:

@@ -21,7 +21,7 @@ outside of the map is blocked too. Checked:
 * ``curvature_continuous``: at every joint of two pieces the position, the heading and the
   curvature agree (relative jumps below 1e-6), and no piece has a point of zero speed (a cusp);
   the jumps of d kappa / ds at the joints are reported too;
-* ``path_on_curve``: every sample of the returned ``path`` lies within a tenth of a cell of
+* ``path_on_curve``: every sample of the returned ``path`` lies within a hundredth of a cell of
   the rebuilt curve (the path the client drives is the curve that was checked).
 
 Prints one JSON object; exit status 0 when all four hold, 1 when one fails, 2 on bad input.
@@ -129,15 +129,30 @@ def pieces_of(result: dict[str, Any]) -> list[np.ndarray]:
 
 
 def dense_samples(pieces: list[np.ndarray], step: float) -> tuple[np.ndarray, np.ndarray]:
-    """Points along every piece at most ``step`` apart (the control polygon's length bounds the
-    arc length), and each piece's speeds there."""
+    """Points along every piece at most ``step`` apart, and each piece's speeds there: evenly
+    spaced in the parameter, as many as the largest speed (a bound from the derivative's
+    control polygon) needs."""
     points, speeds = [], []
     for piece in pieces:
-        polygon = float(np.hypot(*np.diff(piece, axis=0).T).sum())
-        t = np.linspace(0.0, 1.0, max(16, math.ceil(polygon / step)) + 1)
+        top_speed = float(np.hypot(*derivative(piece).T).max())
+        t = np.linspace(0.0, 1.0, max(16, math.ceil(top_speed / step)) + 1)
         points.append(bezier(piece, t))
         speeds.append(curvature_terms(piece, t)[0])
     return np.vstack(points), np.concatenate(speeds)
+
+
+def polyline_distance(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
+    """Distance from each point to a dense polyline: to the legs at its three nearest vertices
+    (three, so that a joint's point twice, a leg of length zero, hides no leg)."""
+    _, nearest = cKDTree(polyline).query(points, k=min(3, len(polyline)))
+    best = np.full(len(points), np.inf)
+    for vertex in np.asarray(nearest).reshape(len(points), -1).T:
+        for first in (np.maximum(vertex - 1, 0), np.minimum(vertex, len(polyline) - 2)):
+            a, leg = polyline[first], polyline[first + 1] - polyline[first]
+            length = np.maximum((leg * leg).sum(axis=1), 1e-300)
+            along = np.clip(((points - a) * leg).sum(axis=1) / length, 0.0, 1.0)
+            best = np.minimum(best, np.hypot(*(points - a - along[:, None] * leg).T))
+    return best
 
 
 def joints(pieces: list[np.ndarray]) -> dict[str, float]:
@@ -234,7 +249,7 @@ def check(
         and jumps["curvature"] <= 1e-6 * scale
     )
     path = np.column_stack([result["path"]["x"], result["path"]["y"]]).astype(float)
-    deviation = float(cKDTree(points).query(path)[0].max())
+    deviation = float(polyline_distance(path, points).max())
     allowed = size / 20 if tolerance is None else tolerance
     verdict = {
         "claims_feasible": result.get("feasible"),
@@ -250,7 +265,7 @@ def check(
         "joint_jumps": jumps,
         "curvature_continuous": continuous,
         "path_deviation": deviation,
-        "path_on_curve": bool(deviation <= size / 10),
+        "path_on_curve": bool(deviation <= size / 100),
         "length": float(np.hypot(*np.diff(points, axis=0).T).sum()),
     }
     keys = ("collision_free", "clearance_ok", "curvature_continuous", "path_on_curve")
