@@ -78,6 +78,7 @@ async function loadOpenApi() {
 
 async function loadCatalogue() {
   const [listed, algorithms] = await Promise.all([api.maps(), api.algorithms()]);
+  showProblem(null); // connected: a map that fails to load shows its own problem below
   const maps = listed.filter((m) => m.kind === "builtin"); // the page lists the built-in maps
   state.catalogue = maps;
   for (const select of document.querySelectorAll('[data-field="optimizer.algorithm"]')) {
@@ -96,7 +97,6 @@ async function connect() {
   localStorage.setItem(KEY_STORAGE, api.key);
   try {
     await loadCatalogue();
-    showProblem(null);
   } catch (error) {
     showProblem(error, error.problem?.status === 401 ? "API key: " : "");
   }
