@@ -43,9 +43,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     from service.main import create_app
 
+    jobs = "PostgreSQL (PLANNER_DATABASE_URL)" if settings.database_url else settings.db
     print(
         f"pathplan service on http://{settings.host}:{settings.port}  "
-        f"(API docs: http://{settings.host}:{settings.port}/docs, jobs in {settings.db})",
+        f"(API docs: http://{settings.host}:{settings.port}/docs, jobs in {jobs})",
         flush=True,
     )
     uvicorn.run(

@@ -17,7 +17,7 @@ import numpy as np
 
 from planner_core.maps import GridMap
 from service.metrics import ServiceMetrics
-from service.store import JobStore
+from service.stores.base import JobStore
 
 
 def footprint(value: Any, depth: int = 3, seen: set[int] | None = None) -> int:

@@ -12,7 +12,7 @@ from service.jobs import JobManager
 from service.metrics import ServiceMetrics
 from service.problems import ProblemError
 from service.settings import Settings
-from service.store import JobStore
+from service.stores.base import JobStore
 
 
 def get_settings(request: Request) -> Settings:

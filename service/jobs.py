@@ -29,7 +29,7 @@ from service.backend import Backend, Outcome, Task
 from service.metrics import ServiceMetrics
 from service.settings import Settings
 from service.specs import BenchmarkSpec, SpecError
-from service.store import TERMINAL, JobRecord, JobStore
+from service.stores.base import TERMINAL, JobRecord, JobStore
 
 log = logging.getLogger("service.jobs")
 

@@ -20,7 +20,7 @@ from service.jobs import JobManager
 from service.metrics import ServiceMetrics
 from service.routes import benchmarks, maps, meta, plans, ros
 from service.settings import Settings
-from service.store import JobStore
+from service.stores.base import JobStore
 
 DESCRIPTION = """\
 Smooth, collision-free paths for differential-drive robots: one high-degree Bezier curve
@@ -96,7 +96,18 @@ def make_backend(settings: Settings, store: JobStore) -> Backend:
         return DaskBackend(settings.dask_scheduler, settings.map_cache_bytes, store.grid)
     from service.process_pool import ProcessBackend
 
-    return ProcessBackend(settings.workers, settings.db, settings.map_cache_bytes)
+    return ProcessBackend(settings.workers, store.grid_reader(), settings.map_cache_bytes)
+
+
+def make_store(settings: Settings) -> JobStore:
+    """The job store the settings name: PostgreSQL when ``database_url`` is set, else SQLite."""
+    if settings.database_url:
+        from service.stores.postgres import PostgresStore
+
+        return PostgresStore(settings.database_url)
+    from service.stores.sqlite import SqliteStore
+
+    return SqliteStore(settings.db)
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -107,7 +118,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        store = JobStore(settings.db)
+        store = make_store(settings)
         manager = JobManager(settings, store, make_backend(settings, store), metrics)
         app.state.store, app.state.manager = store, manager
         app.state.catalogue = MapCatalogue(store, settings.map_cache_bytes, metrics)

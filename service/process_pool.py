@@ -16,7 +16,6 @@ import logging
 import multiprocessing
 import os
 import signal
-import sqlite3
 import threading
 from dataclasses import dataclass
 from multiprocessing.connection import Connection
@@ -25,8 +24,7 @@ from typing import Any
 
 from service.backend import BackendEvents, Outcome, Task
 from service.catalogue import GridCache
-from service.grid_codec import EncodedGrid
-from service.store import connect, read_grid
+from service.grid_codec import GridSource
 from service.worker import WorkerGrids, run_task
 
 log = logging.getLogger("service.process_pool")
@@ -52,20 +50,16 @@ class PipeChannel:
         return self.cancelled
 
 
-def serve(connection: Connection, db_path: str, cache_bytes: int) -> None:
-    """A worker process's loop: run each task sent, until told to stop or the pipe closes."""
+def serve(connection: Connection, load: GridSource, cache_bytes: int) -> None:
+    """A worker process's loop: run each task sent, until told to stop or the pipe closes.
+
+    ``load`` is the store's grid reader (:meth:`JobStore.grid_reader`): it opens the worker's
+    own connection to the store at its first cache miss."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is for the server, which stops us
     import planner_core.planning.planner  # noqa: F401  (the first task should not pay for the import)
 
     grids = WorkerGrids(GridCache(cache_bytes))
-    database: sqlite3.Connection | None = None
     connection.send(("ready",))
-
-    def load(map_id: str) -> EncodedGrid | None:
-        nonlocal database
-        database = database or connect(db_path)
-        return read_grid(database, map_id)
-
     while True:
         try:
             message = connection.recv()
@@ -109,9 +103,9 @@ class _Worker:
 class ProcessBackend:
     """``workers`` spawned worker processes, one task each at a time."""
 
-    def __init__(self, workers: int, db_path: str, cache_bytes: int) -> None:
+    def __init__(self, workers: int, load_grid: GridSource, cache_bytes: int) -> None:
         self.workers = workers
-        self.db_path = db_path
+        self.load_grid = load_grid
         self.cache_bytes = cache_bytes
         self._context = multiprocessing.get_context("spawn")
         self._pool: list[_Worker] = []
@@ -179,7 +173,7 @@ class ProcessBackend:
         ours, theirs = self._context.Pipe(duplex=True)
         process = self._context.Process(
             target=serve,
-            args=(theirs, self.db_path, self.cache_bytes),
+            args=(theirs, self.load_grid, self.cache_bytes),
             name="pathplan-worker",
             daemon=True,
         )

@@ -21,6 +21,10 @@ class Settings(BaseSettings):
     max_queued: int = Field(256, ge=1, description="queued jobs before POST answers 503")
     job_timeout_s: float = Field(300.0, gt=0, description="wall-clock limit of one job")
     db: str = Field("./pathplan-jobs.sqlite3", description="path of the SQLite job store")
+    database_url: str | None = Field(
+        None,
+        description="a postgresql:// URL: keep jobs and maps in PostgreSQL (over PLANNER_DB)",
+    )
     retention_s: float = Field(7 * 86400.0, gt=0, description="how long finished jobs are kept")
     api_key: str | None = Field(None, description="when set, /v1 requires this bearer token")
     dask_scheduler: str | None = Field(None, description="run jobs on this Dask scheduler")

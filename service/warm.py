@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from planner_core.contract import PlanRequest, WarmStartCurve, WarmStartPlan
 from service.problems import ProblemError
-from service.store import JobStore
+from service.stores.base import JobStore
 
 
 def resolve_warm_start(body: PlanRequest, store: JobStore) -> PlanRequest:

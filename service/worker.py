@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Callable
 from dataclasses import asdict
 from typing import Any, Literal, Protocol
 
@@ -22,7 +21,7 @@ from planner_core.optimize.suite import CellProgress, CellSpec, run_cell
 from planner_core.planning import NoPathError, PlanningError, PlanProgress, plan
 from service.backend import Outcome, Task
 from service.catalogue import GridCache
-from service.grid_codec import EncodedGrid
+from service.grid_codec import GridSource
 from service.specs import PlanSpec, SpecError
 
 REPORT_EVERY_S = 0.1
@@ -64,9 +63,6 @@ class _Reporter:
         if self.cancelled:
             return Outcome("cancelled", progress=self.latest, map_cache=map_cache)
         return Outcome("succeeded", result, progress=self.latest, map_cache=map_cache)
-
-
-GridSource = Callable[[str], EncodedGrid | None]
 
 
 class WorkerGrids:

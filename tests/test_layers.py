@@ -132,7 +132,7 @@ def _layer(module: str) -> int | None:
 def test_the_import_graph_is_read() -> None:
     graph = _imports()
     assert "planner_core.contract" in graph["service.convert"]
-    assert "service.store" in graph["service.jobs"]
+    assert "service.stores.base" in graph["service.jobs"]
     assert "fastapi" in graph["service.deps"]
 
 

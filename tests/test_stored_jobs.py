@@ -14,7 +14,7 @@ from fastapi.testclient import TestClient
 from service.main import create_app
 from service.routes.jobs import job_json
 from service.settings import Settings
-from service.store import JobStore
+from service.stores.sqlite import SqliteStore
 from tests.live import CASE_I, finish
 
 PLAN = {**CASE_I, "optimizer": {"seed": 1, "iterations": 5, "swarm_size": 10}}
@@ -69,7 +69,7 @@ def _insert(db: Path, job_id: str, kind: str, spec: str, **columns: object) -> N
 
 def test_stored_jobs_run_as_fresh_requests_and_are_sent_as_stored(tmp_path: Path) -> None:
     db = tmp_path / "jobs.sqlite3"
-    JobStore(str(db)).close()  # today's schema
+    SqliteStore(str(db)).close()  # today's schema
     _insert(db, PLAN_ID, "plan", PLAN_SPEC)
     _insert(db, BENCHMARK_ID, "benchmark", BENCHMARK_SPEC)
     _insert(db, OLD_ID, "plan", PLAN_SPEC, status="succeeded", result=json.dumps(OLD_RESULT))

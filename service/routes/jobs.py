@@ -30,7 +30,7 @@ from service.jobs import JobManager, NotAccepting, QueueFull
 from service.models import JobBase, JobList
 from service.problems import ProblemError, problem_doc
 from service.settings import Settings
-from service.store import TERMINAL, IdempotencyConflict, JobRecord, JobStore, MapGone
+from service.stores.base import TERMINAL, IdempotencyConflict, JobRecord, JobStore, MapGone
 
 log = logging.getLogger("service.routes")
 

@@ -18,7 +18,7 @@ from service.grid_codec import EncodedGrid, png_size, preview_png
 from service.models import MapInfo, MapUpload
 from service.problems import ProblemError, problem_doc
 from service.settings import Settings
-from service.store import MapRecord, MapStoreFull
+from service.stores.base import MapRecord, MapStoreFull
 
 router = APIRouter(
     prefix="/v1/maps",

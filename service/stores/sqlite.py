@@ -1,13 +1,7 @@
-"""The SQLite store (stdlib sqlite3, WAL): jobs, their finished benchmark cells, stored maps.
+"""The SQLite store (stdlib sqlite3, WAL): the embedded default, one file on one machine.
 
 Only the API process writes. Local worker processes open their own read-only connection to
-load a map's grid (:func:`read_grid`) when their cache does not hold it; Dask workers get the
-grid with the task instead.
-
-A job's ``spec`` is what the worker consumes (:mod:`service.specs`); a plan's map is stored
-once in ``maps`` and the spec refers to it by id, also for an inline map. A map row is
-``listed`` when a client stored it with ``POST /v1/maps``; unlisted rows (inline maps, deleted
-maps) stay while an unfinished job refers to them and are purged after.
+load a map's grid (:class:`SqliteGridReader`) when their cache does not hold it.
 """
 
 from __future__ import annotations
@@ -20,10 +14,19 @@ import time
 import uuid
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
 from typing import Any
 
-from service.grid_codec import EncodedGrid
+from service.grid_codec import EncodedGrid, GridSource
+from service.stores.base import (
+    MAP_COLUMNS,
+    UNFINISHED,
+    IdempotencyConflict,
+    JobRecord,
+    MapGone,
+    MapRecord,
+    MapStoreFull,
+    grid_from_row,
+)
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS jobs (
@@ -75,9 +78,6 @@ CREATE TABLE IF NOT EXISTS maps (
 # Columns added since the first release of the schema (a database from then is upgraded).
 ADDED_COLUMNS = {"map_id": "TEXT", "version": "INTEGER NOT NULL DEFAULT 0"}
 
-TERMINAL = ("succeeded", "failed", "cancelled")
-UNFINISHED = "('queued', 'running')"
-
 
 def connect(path: str) -> sqlite3.Connection:
     """A connection in WAL mode with a generous busy timeout."""
@@ -95,105 +95,26 @@ def read_grid(connection: sqlite3.Connection, map_id: str) -> EncodedGrid | None
         "SELECT width, height, cell_size, origin_x, origin_y, bits FROM maps WHERE id = ?",
         (map_id,),
     ).fetchone()
-    if row is None:
-        return None
-    return EncodedGrid(
-        row["width"],
-        row["height"],
-        row["cell_size"],
-        (row["origin_x"], row["origin_y"]),
-        bytes(row["bits"]),
-    )
+    return None if row is None else grid_from_row(row)
 
 
-@dataclass
-class JobRecord:
-    """One row of ``jobs``, with JSON columns decoded (``spec`` is the worker's job spec)."""
+class SqliteGridReader:
+    """A worker process's grid loader: its own connection, opened at the first load."""
 
-    id: str
-    kind: str
-    status: str
-    spec: dict[str, Any]
-    result: dict[str, Any] | None
-    error: str | None
-    progress: dict[str, Any]
-    created_at: float
-    started_at: float | None
-    finished_at: float | None
-    cancel_requested: bool
-    attempts: int
-    version: int
+    def __init__(self, path: str) -> None:
+        self.path = path
+        self._connection: sqlite3.Connection | None = None
 
-    @classmethod
-    def from_row(cls, row: sqlite3.Row, with_result: bool = True) -> JobRecord:
-        return cls(
-            id=row["id"],
-            kind=row["kind"],
-            status=row["status"],
-            spec=json.loads(row["request"]),
-            result=json.loads(row["result"]) if with_result and row["result"] else None,
-            error=row["error"],
-            progress=json.loads(row["progress"] or "{}"),
-            created_at=row["created_at"],
-            started_at=row["started_at"],
-            finished_at=row["finished_at"],
-            cancel_requested=bool(row["cancel_requested"]),
-            attempts=row["attempts"],
-            version=row["version"],
-        )
+    def __getstate__(self) -> dict[str, Any]:
+        return {"path": self.path, "_connection": None}
+
+    def __call__(self, map_id: str) -> EncodedGrid | None:
+        self._connection = self._connection or connect(self.path)
+        return read_grid(self._connection, map_id)
 
 
-@dataclass(frozen=True)
-class MapRecord:
-    """A stored map's metadata (its grid stays in the database)."""
-
-    id: str
-    name: str | None
-    source: str
-    width: int
-    height: int
-    cell_size: float
-    origin: tuple[float, float]
-    blocked_cells: int
-    bytes: int
-    created_at: float
-
-    @classmethod
-    def from_row(cls, row: sqlite3.Row) -> MapRecord:
-        return cls(
-            id=row["id"],
-            name=row["name"],
-            source=row["source"],
-            width=row["width"],
-            height=row["height"],
-            cell_size=row["cell_size"],
-            origin=(row["origin_x"], row["origin_y"]),
-            blocked_cells=row["blocked_cells"],
-            bytes=row["size"],
-            created_at=row["created_at"],
-        )
-
-
-MAP_COLUMNS = (
-    "id, name, source, width, height, cell_size, origin_x, origin_y, blocked_cells, "
-    "length(bits) AS size, created_at"
-)
-
-
-class IdempotencyConflict(Exception):
-    """The key was used before with a different request body."""
-
-
-class MapGone(Exception):
-    """The job's stored map was deleted (or never stored)."""
-
-
-class MapStoreFull(Exception):
-    """``max_stored_maps`` maps are stored already."""
-
-
-class JobStore:
-    """Thread-safe access to the database from the API process."""
+class SqliteStore:
+    """Thread-safe access to the database file from the API process (a :class:`JobStore`)."""
 
     def __init__(self, path: str) -> None:
         self.path = path
@@ -209,6 +130,9 @@ class JobStore:
     def close(self) -> None:
         with self._lock:
             self._db.close()
+
+    def grid_reader(self) -> GridSource:
+        return SqliteGridReader(self.path)
 
     @contextmanager
     def _transaction(self) -> Iterator[sqlite3.Connection]:

@@ -1,0 +1,1 @@
+"""Job stores: the interface (:mod:`service.stores.base`), SQLite and PostgreSQL."""
