@@ -27,3 +27,25 @@ def live_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer
     server.start()
     yield server
     server.stop()
+
+
+@pytest.fixture(scope="session")
+def postgres_server() -> Iterator[object]:
+    """A real PostgreSQL server for the session (tests/postgres.py); skipped where Debian's
+    ``postgresql`` binaries are absent, unless PLANNER_REQUIRE_POSTGRES=1 (then failed)."""
+    required = os.environ.get("PLANNER_REQUIRE_POSTGRES") == "1"
+    try:
+        from tests.postgres import PostgresServer, find_binaries
+    except ImportError as exc:  # psycopg not installed
+        if required:
+            raise
+        pytest.skip(f"psycopg is not installed ({exc}); pip install -e '.[test]'")
+    binaries = find_binaries()
+    if binaries is None:
+        if required:
+            pytest.fail("PLANNER_REQUIRE_POSTGRES=1 but no initdb: apt-get install postgresql")
+        pytest.skip("no PostgreSQL server binaries (initdb): apt-get install postgresql")
+    server = PostgresServer(binaries)
+    server.start()
+    yield server
+    server.stop()
