@@ -14,8 +14,12 @@ def paper_map() -> GridMap:
 
 import os  # noqa: E402
 from collections.abc import Iterator  # noqa: E402
+from typing import TYPE_CHECKING  # noqa: E402
 
 from tests.live import LiveServer  # noqa: E402
+
+if TYPE_CHECKING:
+    from tests.postgres import PostgresServer
 
 
 @pytest.fixture(scope="session")
@@ -30,7 +34,7 @@ def live_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer
 
 
 @pytest.fixture(scope="session")
-def postgres_server() -> Iterator[object]:
+def postgres_server() -> Iterator[PostgresServer]:
     """A real PostgreSQL server for the session (tests/postgres.py); skipped where Debian's
     ``postgresql`` binaries are absent, unless PLANNER_REQUIRE_POSTGRES=1 (then failed)."""
     required = os.environ.get("PLANNER_REQUIRE_POSTGRES") == "1"
