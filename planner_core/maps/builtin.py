@@ -5,7 +5,8 @@ map_server files in ``planner_core/maps/data`` (origin and licence in its README
 on first use only, as map_server reads them (:mod:`planner_core.maps.formats`): unknown cells
 blocked. Each map has reference start/goal cases and the robot radius they are planned with.
 On the ROS maps the case ``nav2`` is the first start/goal pair drawn as Nav2's planner benchmark
-draws them (``bench/real_maps.py``, ``random.seed(33)``), with Nav2's default robot radius.
+draws them (``nav2_pairs`` of ``bench/real_maps.py`` with ``random.Random(33)`` fresh for each
+map), with Nav2's default robot radius.
 """
 
 from __future__ import annotations
