@@ -1,7 +1,7 @@
 """Grid routes alone: how long, how clear, how fast, against the shortest taut route.
 
 For every start/goal pair (drawn as Nav2's planner benchmark draws them, as in
-``real_maps.py``) on Nav2's maps and on the maps of ``synthetic_maps.py``, with the robot
+``real_maps.py``) on Nav2's maps (shipped as built-in maps) and on the maps of ``synthetic_maps.py``, with the robot
 radius 0.22 m: the route the planner seeds its curves with (:func:`route` on the map inflated
 by the radius, with the planner's default margin) against the shortest taut route (exact A*
 with every free cell costing the same, pulled taut on the same grid). Per map set: the
@@ -28,7 +28,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from real_maps import REAL_MAPS, SHARED, load, nav2_pairs
+from real_maps import REAL_MAPS, nav2_pairs, shipped
 from synthetic_maps import make_maps
 
 from planner_core.maps.clearance import point_clearances
@@ -92,7 +92,7 @@ def main() -> None:
     sets: dict[str, list[dict]] = {}
     readme = ((-1.6, -0.55), (1.6, 0.55))  # the README's tb3_sandbox example
     for name in REAL_MAPS:
-        grid = load(SHARED / "maps" / f"{name}.yaml")
+        grid, _ = shipped(name)
         pairs = nav2_pairs(grid, args.pairs, args.radius, rng)
         if name == "tb3_sandbox":
             pairs = [readme, *pairs]
