@@ -1,14 +1,14 @@
 """Grid routes alone: how long, how clear, how fast, against the shortest taut route.
 
 For every start/goal pair (drawn as Nav2's planner benchmark draws them, as in
-``real_maps.py``) on Nav2's maps (shipped as built-in maps) and on the maps of ``synthetic_maps.py``, with the robot
-radius 0.22 m: the route the planner seeds its curves with (:func:`route` on the map inflated
-by the radius, with the planner's default margin) against the shortest taut route (exact A*
-with every free cell costing the same, pulled taut on the same grid). Per map set: the
-median and largest ratio of the taut polyline's length to the shortest's; the clearance of
-the polyline beyond the robot radius (its 10th percentile and its minimum over samples every
-quarter cell, medians over the pairs); and the route's median CPU time (the first route on a
-map builds its fields and is left out; it is printed apart).
+``real_maps.py``) on Nav2's maps (the built-in ones) and on the maps of ``synthetic_maps.py``,
+with the robot radius 0.22 m: the route the planner seeds its curves with (:func:`route` on
+the map inflated by the radius, with the planner's default margin) against the shortest taut
+route (exact A* with every free cell costing the same, pulled taut on the same grid). Per map
+set: the median and largest ratio of the taut polyline's length to the shortest's; the
+clearance of the polyline beyond the robot radius (its 10th percentile and its minimum over
+samples every quarter cell, medians over the pairs); and the route's median CPU time (the
+first route on a map builds its fields and is left out; it is printed apart).
 
 The script uses only the planner's public route functions, so the same file measures another
 version of the code: ``PYTHONPATH=<a worktree of main> python bench/routes.py``.
