@@ -106,10 +106,10 @@ class RouteField:
     ``reach``; blocked cells and the ring of cells around the map hold -inf. ``cost`` is the
     A* step cost ``round(_UNIT (1 + PROXIMITY_COST exp(-clearance / (DECAY margin))))`` (0
     where blocked; 1 everywhere with no margin); ``reach`` is where that has fallen to
-    ``_UNIT``, and two cells more (it is above the margin). Both are filled ``TILE`` x
-    ``TILE`` cells at a time, from the distance transform of the tile grown by the reach, when
-    a search window first covers them: a route touches a fraction of a big map, and a whole
-    2000 x 2000 map would cost 0.4 s at once.
+    ``_UNIT``, and two cells more (it is above the margin). Both are filled a tile (``TILE``
+    cells a side, or four reaches with a wide margin) at a time, from the distance transform
+    of the tile grown by the reach, when a search window first covers them: a route touches a
+    fraction of a big map, and a whole 2000 x 2000 map costs about 0.25 s.
     """
 
     def __init__(self, grid: GridMap, margin: float) -> None:
@@ -124,20 +124,22 @@ class RouteField:
         height, width = grid.blocked.shape
         self.clearance = np.full((height + 2, width + 2), -np.inf, dtype=np.float32)
         self.cost = np.zeros((height, width), dtype=np.int8)
-        self._built = np.zeros((-(-height // TILE), -(-width // TILE)), dtype=bool)
+        self._tile = max(TILE, 4 * self._grow)  # the grown tile at most 2.25 times the tile
+        self._built = np.zeros((-(-height // self._tile), -(-width // self._tile)), dtype=bool)
 
     def window(self, r0: int, r1: int, c0: int, c1: int) -> NDArray[np.int8]:
         """The cost of rows ``r0:r1`` and columns ``c0:c1`` (built where still missing)."""
-        tiles = self._built[r0 // TILE : -(-r1 // TILE), c0 // TILE : -(-c1 // TILE)]
+        tile = self._tile
+        tiles = self._built[r0 // tile : -(-r1 // tile), c0 // tile : -(-c1 // tile)]
         for tile_row, tile_col in np.argwhere(~tiles):
-            self._build(int(tile_row) + r0 // TILE, int(tile_col) + c0 // TILE)
+            self._build(int(tile_row) + r0 // tile, int(tile_col) + c0 // tile)
         return self.cost[r0:r1, c0:c1]
 
     def _build(self, tile_row: int, tile_col: int) -> None:
         blocked = self.grid.blocked
         height, width = blocked.shape
-        r0, c0 = tile_row * TILE, tile_col * TILE
-        r1, c1 = min(r0 + TILE, height), min(c0 + TILE, width)
+        r0, c0 = tile_row * self._tile, tile_col * self._tile
+        r1, c1 = min(r0 + self._tile, height), min(c0 + self._tile, width)
         w0, v0 = max(r0 - self._grow, 0), max(c0 - self._grow, 0)
         around = blocked[w0 : min(r1 + self._grow, height), v0 : min(c1 + self._grow, width)]
         size = self.grid.cell_size
