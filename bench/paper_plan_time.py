@@ -24,15 +24,20 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parents[1]
 WARM = """
-import json, sys, time
-try:
+import json, os, sys, time
+if os.path.isdir("planner_core/planning"):  # the layout of the checkout, not of another one
     from planner_core.planning import PlanSettings, plan
-except ImportError:
+else:
     from planner_core.planner import PlanSettings, plan
-try:
+if os.path.exists("planner_core/maps/builtin.py"):
+    from planner_core.maps import BUILTIN_MAPS
+elif os.path.exists("planner_core/maps/grid.py"):
     from planner_core.maps.grid import BUILTIN_MAPS
-except ImportError:
+else:
     from planner_core.grid_map import BUILTIN_MAPS
+here = os.path.abspath("planner_core")
+loaded = [m.__file__ for n, m in sys.modules.items() if n.startswith("planner_core")]
+assert all(f.startswith(here) for f in loaded if f), "planner_core loaded from elsewhere"
 case = BUILTIN_MAPS["paper_fig3"]
 start, goal = case.cases["I"]
 plan(case.grid, start, goal, PlanSettings(seed=1))
