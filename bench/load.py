@@ -2,8 +2,10 @@
 
 Starts ``python -m service`` on 127.0.0.1 (or uses --base-url), then each client loops:
 POST a plan, long-poll it to its end, repeat; 503 answers are counted and honoured
-(Retry-After). Prints throughput, p50/p95 latency from submit to result, and every status
-code seen. Run: python bench/load.py --clients 16 --seconds 60
+(Retry-After). Prints throughput, p50/p95 latency from submit to result, the per-job
+overhead (submit to the answer holding the result, minus the plan's own ``elapsed_s``: queue,
+store, pipe, encoding, long-poll) and every status code seen.
+Run: python bench/load.py --clients 16 --seconds 60; one client: --clients 1 --seconds 20
 """
 
 from __future__ import annotations
@@ -38,6 +40,8 @@ def main() -> None:
         server.start()
         codes: Counter[int] = Counter()
         latencies: list[float] = []
+        overheads: list[float] = []
+        elapsed: list[float] = []
         outcomes: Counter[str] = Counter()
         lock = threading.Lock()
         stop_at = time.monotonic() + args.seconds
@@ -63,14 +67,20 @@ def main() -> None:
                     location = response.headers["location"]
                     while True:
                         job = client.get(location, params={"wait": 30})
+                        answered = time.monotonic()
                         with lock:
                             codes[job.status_code] += 1
-                        status = job.json()["status"]
+                        view = job.json()
+                        status = view["status"]
                         if status in ("succeeded", "failed", "cancelled"):
                             break
+                    latency = answered - started
                     with lock:
-                        latencies.append(time.monotonic() - started)
+                        latencies.append(latency)
                         outcomes[status] += 1
+                        if status == "succeeded":
+                            elapsed.append(view["result"]["elapsed_s"])
+                            overheads.append(latency - elapsed[-1])
 
         threads = [threading.Thread(target=loop, args=(i,)) for i in range(args.clients)]
         began = time.monotonic()
@@ -90,6 +100,14 @@ def main() -> None:
         f"outcomes {dict(outcomes)}"
     )
     print(f"submit-to-result latency: p50 {statistics.median(latencies):.3f} s, p95 {p95:.3f} s")
+    if overheads:
+        overheads.sort()
+        q95 = overheads[max(0, int(0.95 * len(overheads)) - 1)]
+        print(
+            f"per-job overhead (latency minus the plan's elapsed_s): "
+            f"p50 {1000 * statistics.median(overheads):.1f} ms, p95 {1000 * q95:.1f} ms; "
+            f"the plans' own elapsed_s: p50 {1000 * statistics.median(elapsed):.1f} ms"
+        )
     print(f"status codes: {dict(sorted(codes.items()))}")
     print(f"jobs stored: {total}; accepted POSTs: {codes[202]}; lost: {codes[202] - total}")
 

@@ -12,6 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Literal, Protocol
 
+from service.json_text import JsonText
+
 Status = Literal["succeeded", "failed", "cancelled", "timed_out"]
 
 
@@ -35,10 +37,11 @@ class Task:
 
 @dataclass(frozen=True)
 class Outcome:
-    """How a task ended; ``progress`` is its last progress, ``map_cache`` hit or miss."""
+    """How a task ended; ``progress`` is its last progress, ``map_cache`` hit or miss.
+    A plan's ``result`` is its JSON text (written in the worker), a cell's a dict."""
 
     status: Status
-    result: dict[str, Any] | None = None
+    result: dict[str, Any] | JsonText | None = None
     error: str | None = None
     progress: dict[str, Any] | None = None
     map_cache: Literal["hit", "miss"] | None = None

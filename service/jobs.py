@@ -26,6 +26,7 @@ from typing import Any
 from planner_core.contract import json_safe
 from planner_core.optimize.suite import CellResult, CellSpec, SuiteResult, estimated_cost
 from service.backend import Backend, Outcome, Task
+from service.json_text import JsonText
 from service.metrics import ServiceMetrics
 from service.settings import Settings
 from service.specs import BenchmarkSpec, SpecError
@@ -378,7 +379,7 @@ class JobManager:
         cell = job.cells[index]
         succeeded = outcome.status == "succeeded" and outcome.result is not None
         if succeeded:
-            assert outcome.result is not None
+            assert isinstance(outcome.result, dict)
             job.results[index] = outcome.result
             self.store.save_cell(job.id, index, outcome.result)
             self.metrics.cell_durations.observe(float(outcome.result["elapsed_s"]))
@@ -421,7 +422,7 @@ class JobManager:
         self,
         job: _Job,
         status: str,
-        result: dict[str, Any] | None = None,
+        result: dict[str, Any] | JsonText | None = None,
         error: str | None = None,
     ) -> None:
         """Finish the job in the store now; its tasks still running are told to stop."""

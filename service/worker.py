@@ -22,6 +22,7 @@ from planner_core.planning import NoPathError, PlanningError, PlanProgress, plan
 from service.backend import Outcome, Task
 from service.catalogue import GridCache
 from service.grid_codec import GridSource
+from service.json_text import JsonText
 from service.specs import PlanSpec, SpecError
 
 REPORT_EVERY_S = 0.1
@@ -57,7 +58,7 @@ class _Reporter:
             self.cancelled = self.channel.progress(progress)
         return self.cancelled
 
-    def outcome(self, result: dict[str, Any], map_cache: Any = None) -> Outcome:
+    def outcome(self, result: dict[str, Any] | JsonText, map_cache: Any = None) -> Outcome:
         if self.timed_out:
             return Outcome("timed_out", progress=self.latest, map_cache=map_cache)
         if self.cancelled:
@@ -137,9 +138,8 @@ def _run_plan(task: Task, report: _Reporter, grids: WorkerGrids, load: GridSourc
         },
         final=True,
     )
-    return report.outcome(
-        PlanResult.from_plan(result, spec.kinematics).model_dump(mode="json"), cached
-    )
+    response = PlanResult.from_plan(result, spec.kinematics)
+    return report.outcome(JsonText(response.model_dump_json()), cached)
 
 
 def _run_cell(spec: CellSpec, report: _Reporter) -> Outcome:

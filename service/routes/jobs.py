@@ -110,6 +110,11 @@ def create_responses(validated_model: type[BaseModel]) -> Responses:
 
 def job_json(record: JobRecord) -> dict[str, Any]:
     """The API's view of a stored job."""
+    return {**job_meta(record), "result": record.result}
+
+
+def job_meta(record: JobRecord) -> dict[str, Any]:
+    """The API's view of a stored job without its result."""
     progress = json_safe(record.progress)
     return {
         "id": record.id,
@@ -121,8 +126,14 @@ def job_json(record: JobRecord) -> dict[str, Any]:
         "finished_at": record.finished_at,
         "attempts": record.attempts,
         "error": None if record.error is None else {"reason": record.error},
-        "result": record.result,
     }
+
+
+def job_text(record: JobRecord) -> str:
+    """The API's view of a stored job as JSON text, the stored result's text spliced in as it
+    is (it is neither decoded nor encoded again)."""
+    meta = json.dumps(job_meta(record))
+    return f'{meta[:-1]},"result":{record.result_json or "null"}}}'
 
 
 Model = TypeVar("Model", bound=BaseModel)
@@ -143,6 +154,16 @@ def as_model(
             "a stored %s is sent as stored: %d fields unread", model.__name__, exc.error_count()
         )
         return JSONResponse(stored, status_code=status_code, headers=dict(response.headers))
+
+
+def as_model_json(
+    model: type[Model], stored: str, status_code: int, response: Response
+) -> Model | JSONResponse:
+    """:func:`as_model` of JSON text, validated by pydantic straight from the text."""
+    try:
+        return model.model_validate_json(stored)
+    except ValidationError:
+        return as_model(model, json.loads(stored), status_code, response)
 
 
 @dataclass(frozen=True)
@@ -252,7 +273,7 @@ class JobRoutes(Generic[Job]):
         self.load(store, job_id)
         if wait > 0:
             await manager.wait(job_id, wait)
-        return as_model(self.model, job_json(self.load(store, job_id)), 200, response)
+        return as_model_json(self.model, job_text(self.load(store, job_id)), 200, response)
 
     def cancel(
         self, store: JobStore, manager: JobManager, job_id: str, response: Response

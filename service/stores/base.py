@@ -12,11 +12,13 @@ refers to them and are purged after.
 from __future__ import annotations
 
 import builtins
+import functools
 import json
 from dataclasses import dataclass
 from typing import Any, Protocol
 
 from service.grid_codec import EncodedGrid, GridSource
+from service.json_text import JsonText
 
 TERMINAL = ("succeeded", "failed", "cancelled")
 UNFINISHED = "('queued', 'running')"
@@ -30,13 +32,14 @@ class Row(Protocol):
 
 @dataclass
 class JobRecord:
-    """One job, with its JSON columns decoded (``spec`` is the worker's job spec)."""
+    """One job, with its JSON columns decoded (``spec`` is the worker's job spec); the result
+    is kept as its JSON text (``result_json``, what a GET sends) and decoded on first use."""
 
     id: str
     kind: str
     status: str
     spec: dict[str, Any]
-    result: dict[str, Any] | None
+    result_json: str | None
     error: str | None
     progress: dict[str, Any]
     created_at: float
@@ -54,7 +57,7 @@ class JobRecord:
             kind=row["kind"],
             status=row["status"],
             spec=json.loads(row["request"]),
-            result=json.loads(row["result"]) if with_result and row["result"] else None,
+            result_json=row["result"] if with_result and row["result"] else None,
             error=row["error"],
             progress=json.loads(row["progress"] or "{}"),
             created_at=row["created_at"],
@@ -64,6 +67,10 @@ class JobRecord:
             attempts=row["attempts"],
             version=row["version"],
         )
+
+    @functools.cached_property
+    def result(self) -> dict[str, Any] | None:
+        return None if self.result_json is None else json.loads(self.result_json)
 
 
 @dataclass(frozen=True)
@@ -186,7 +193,7 @@ class JobStore(Protocol):
         self,
         job_id: str,
         status: str,
-        result: dict[str, Any] | None = None,
+        result: dict[str, Any] | JsonText | None = None,
         error: str | None = None,
         progress: dict[str, Any] | None = None,
     ) -> bool:

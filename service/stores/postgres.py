@@ -29,7 +29,9 @@ from psycopg.rows import DictRow, dict_row
 from psycopg.types.string import TextLoader
 from psycopg_pool import ConnectionPool
 
+from service import json_text
 from service.grid_codec import EncodedGrid, GridSource
+from service.json_text import JsonText
 from service.stores.base import (
     MAP_COLUMNS,
     UNFINISHED,
@@ -254,7 +256,7 @@ class PostgresStore:
         self,
         job_id: str,
         status: str,
-        result: dict[str, Any] | None = None,
+        result: dict[str, Any] | JsonText | None = None,
         error: str | None = None,
         progress: dict[str, Any] | None = None,
     ) -> bool:
@@ -266,7 +268,7 @@ class PostgresStore:
                 "WHERE id = %s AND status IN " + UNFINISHED + " RETURNING id",
                 (
                     status,
-                    None if result is None else json.dumps(result),
+                    None if result is None else json_text.dumps(result),
                     error,
                     time.time(),
                     None if progress is None else json.dumps(progress),

@@ -16,7 +16,9 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
 
+from service import json_text
 from service.grid_codec import EncodedGrid, GridSource
+from service.json_text import JsonText
 from service.stores.base import (
     MAP_COLUMNS,
     UNFINISHED,
@@ -274,7 +276,7 @@ class SqliteStore:
         self,
         job_id: str,
         status: str,
-        result: dict[str, Any] | None = None,
+        result: dict[str, Any] | JsonText | None = None,
         error: str | None = None,
         progress: dict[str, Any] | None = None,
     ) -> bool:
@@ -286,7 +288,7 @@ class SqliteStore:
                 "WHERE id = ? AND status IN " + UNFINISHED,
                 (
                     status,
-                    None if result is None else json.dumps(result),
+                    None if result is None else json_text.dumps(result),
                     error,
                     time.time(),
                     None if progress is None else json.dumps(progress),
