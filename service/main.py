@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import logging
-from collections.abc import AsyncIterator, Awaitable, Callable
+from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from importlib.resources import files
 from typing import Any
 
-from fastapi import FastAPI, Request, Response
+from fastapi import FastAPI, Request
 from fastapi.responses import HTMLResponse
 from fastapi.staticfiles import StaticFiles
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
@@ -88,6 +88,28 @@ class _TooLarge(Exception):
     pass
 
 
+class CountRequests:
+    """Count each HTTP request by method, route and status when its response starts (a plain
+    ASGI middleware: Starlette's ``BaseHTTPMiddleware`` costs a task and a stream a request)."""
+
+    def __init__(self, app: ASGIApp, metrics: ServiceMetrics) -> None:
+        self.app, self.metrics = app, metrics
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+
+        async def counting(message: Message) -> None:
+            if message["type"] == "http.response.start":
+                route = getattr(scope.get("route"), "path", "unmatched")
+                status = str(message["status"])
+                self.metrics.requests.labels(scope["method"], route, status).inc()
+            await send(message)
+
+        await self.app(scope, receive, counting)
+
+
 def make_backend(settings: Settings, store: JobStore) -> Backend:
     """The executor backend the settings name: a Dask cluster, or local worker processes."""
     if settings.dask_scheduler:
@@ -146,15 +168,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings, app.state.metrics = settings, metrics
     problems.install(app)
 
-    @app.middleware("http")
-    async def count_requests(
-        request: Request, call_next: Callable[[Request], Awaitable[Response]]
-    ) -> Response:
-        response = await call_next(request)
-        route = getattr(request.scope.get("route"), "path", "unmatched")
-        metrics.requests.labels(request.method, route, str(response.status_code)).inc()
-        return response
-
+    app.add_middleware(CountRequests, metrics=metrics)
     app.add_middleware(BodyLimit, limit=settings.max_body_bytes)
     for router in ROUTERS:
         app.include_router(router)
