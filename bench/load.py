@@ -11,6 +11,7 @@ Run: python bench/load.py --clients 16 --seconds 60; one client: --clients 1 --s
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import sys
 import tempfile
@@ -23,6 +24,16 @@ import httpx
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from tests.live import LiveServer
+
+
+def cpu_seconds(pid: int | None) -> float | None:
+    """CPU time (user + system) a local process has used so far, from /proc (Linux)."""
+    try:
+        with open(f"/proc/{pid}/stat") as stat:
+            fields = stat.read().rpartition(")")[2].split()
+    except (OSError, TypeError):
+        return None
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def main() -> None:
@@ -83,12 +94,15 @@ def main() -> None:
                             overheads.append(latency - elapsed[-1])
 
         threads = [threading.Thread(target=loop, args=(i,)) for i in range(args.clients)]
+        api_pid = None if server.process is None else server.process.pid
+        api_cpu = cpu_seconds(api_pid)
         began = time.monotonic()
         for thread in threads:
             thread.start()
         for thread in threads:
             thread.join()
         wall = time.monotonic() - began
+        api_cpu_end = cpu_seconds(api_pid)
         with httpx.Client(base_url=server.base_url) as client:
             total = client.get("/v1/plans", params={"limit": 1}).json()["total"]
         server.stop()
@@ -108,6 +122,9 @@ def main() -> None:
             f"p50 {1000 * statistics.median(overheads):.1f} ms, p95 {1000 * q95:.1f} ms; "
             f"the plans' own elapsed_s: p50 {1000 * statistics.median(elapsed):.1f} ms"
         )
+    if api_cpu is not None and api_cpu_end is not None and latencies:
+        per_job = 1000 * (api_cpu_end - api_cpu) / len(latencies)
+        print(f"API process CPU: {per_job:.1f} ms per completed plan (workers not counted)")
     print(f"status codes: {dict(sorted(codes.items()))}")
     print(f"jobs stored: {total}; accepted POSTs: {codes[202]}; lost: {codes[202] - total}")
 
