@@ -3,6 +3,7 @@ PostgreSQL server (tests/postgres.py). Each test gets an empty store."""
 
 from __future__ import annotations
 
+import json
 import pickle
 import threading
 import time
@@ -13,6 +14,7 @@ import numpy as np
 import pytest
 
 from service.grid_codec import EncodedGrid
+from service.json_text import JsonText
 from service.stores.base import (
     IdempotencyConflict,
     JobStore,
@@ -80,6 +82,18 @@ def test_run_progress_finish_once(store: JobStore) -> None:
     assert store.get(job.id, with_result=False).result is None  # type: ignore[union-attr]
     store.set_progress(job.id, {"iteration": 1})  # ignored once ended
     assert store.get(job.id).progress == {"iteration": 9}  # type: ignore[union-attr]
+
+
+def test_a_result_written_as_json_text_reads_back_as_the_same_value(store: JobStore) -> None:
+    """A worker's result arrives as JSON text (JsonText): stored without re-encoding, read
+    back as text a GET splices in, and as the value it encodes."""
+    job, _ = store.create("plan", SPEC)
+    store.mark_running(job.id)
+    text = '{"status":"succeeded","path":{"x":[0.1,2.5e-07,3.0]},"min_clearance":null}'
+    assert store.finish(job.id, "succeeded", JsonText(text))
+    done = store.get(job.id)
+    assert done is not None and done.result == json.loads(text)
+    assert done.result_json is not None and json.loads(done.result_json) == json.loads(text)
 
 
 def test_idempotency_keys(store: JobStore) -> None:
