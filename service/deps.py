@@ -1,4 +1,7 @@
-"""Dependencies shared by the routers: settings, store, manager, maps, metrics, API key, JSON."""
+"""Dependencies shared by the routers: settings, store, manager, maps, metrics, API key, JSON.
+
+They are ``async`` because none of them blocks: FastAPI runs a plain ``def`` dependency in its
+thread pool, a hop to a thread and back per dependency and request."""
 
 from __future__ import annotations
 
@@ -15,32 +18,32 @@ from service.settings import Settings
 from service.stores.base import JobStore
 
 
-def get_settings(request: Request) -> Settings:
+async def get_settings(request: Request) -> Settings:
     settings: Settings = request.app.state.settings
     return settings
 
 
-def get_store(request: Request) -> JobStore:
+async def get_store(request: Request) -> JobStore:
     store: JobStore = request.app.state.store
     return store
 
 
-def get_manager(request: Request) -> JobManager:
+async def get_manager(request: Request) -> JobManager:
     manager: JobManager = request.app.state.manager
     return manager
 
 
-def get_catalogue(request: Request) -> MapCatalogue:
+async def get_catalogue(request: Request) -> MapCatalogue:
     catalogue: MapCatalogue = request.app.state.catalogue
     return catalogue
 
 
-def get_metrics(request: Request) -> ServiceMetrics:
+async def get_metrics(request: Request) -> ServiceMetrics:
     metrics: ServiceMetrics = request.app.state.metrics
     return metrics
 
 
-def require_api_key(
+async def require_api_key(
     settings: Annotated[Settings, Depends(get_settings)],
     authorization: Annotated[str | None, Header(include_in_schema=False)] = None,
 ) -> None:
@@ -60,7 +63,7 @@ def require_api_key(
         )
 
 
-def require_json(request: Request) -> None:
+async def require_json(request: Request) -> None:
     """POST bodies must be JSON (415 otherwise)."""
     content_type = request.headers.get("content-type", "")
     media = content_type.split(";", 1)[0].strip().lower()
