@@ -21,13 +21,21 @@ from planner_core.contract.requests import (
     MapSpec,
     OccupancyMap,
     PlanRequest,
+    RosCostmap,
     RosOccupancyGrid,
     StoredMap,
     WarmStartCurve,
     WarmStartPlan,
 )
 from planner_core.geometry.curves import Curve
-from planner_core.maps import BUILTIN_MAPS, DEFAULT_MAX_CELLS, GridMap, MapError
+from planner_core.maps import (
+    BUILTIN_MAPS,
+    DEFAULT_MAX_CELLS,
+    GridMap,
+    MapError,
+    costmap_grid,
+    occupancy_grid_map,
+)
 from planner_core.planning import (
     METHODS,
     PlanningError,
@@ -112,8 +120,15 @@ def build_map(
                 raise MapError(f"map has more than {max_cells} cells", "map.cells")
             return GridMap.from_occupancy(rows, spec.cell_size, max_cells=max_cells)
         if isinstance(spec, RosOccupancyGrid):
-            return GridMap.from_occupancy_grid(
+            return occupancy_grid_map(
                 {"info": spec.info.model_dump(), "data": spec.data},
+                occupied_threshold=spec.occupied_threshold,
+                unknown_is_blocked=spec.unknown_is_blocked,
+                max_cells=max_cells,
+            )
+        if isinstance(spec, RosCostmap):
+            return costmap_grid(
+                {"metadata": spec.metadata.model_dump(), "data": spec.data},
                 occupied_threshold=spec.occupied_threshold,
                 unknown_is_blocked=spec.unknown_is_blocked,
                 max_cells=max_cells,
