@@ -6,15 +6,20 @@ import numpy as np
 import pytest
 
 from planner_core.geometry.bezier import evaluate
+from planner_core.maps.clearance import clearance, point_clearances
 from planner_core.maps.collision import (
+    CurveCheck,
     ObstacleField,
-    check_curve,
     check_pieces,
-    clearance,
-    point_clearances,
     segment_violations,
 )
 from planner_core.maps.grid import GridMap
+
+
+def check_curve(grid: GridMap, control_points: object) -> CurveCheck:
+    """The exact verdict on one Bezier curve (a single piece over t in [0, 1])."""
+    points = np.asarray(control_points, dtype=np.float64)
+    return check_pieces(grid, points[None], np.array([0.0, 1.0]))
 
 
 def _distance_to_blocked(grid: GridMap, point: np.ndarray) -> float:

@@ -8,7 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from planner_core.maps.collision import point_clearances, segment_violations
+from planner_core.maps.clearance import point_clearances
+from planner_core.maps.collision import segment_violations
 from planner_core.maps.grid import GridMap
 from planner_core.maps.route import GREEDY, NoGridPathError, grid_path, route, shortcut_polyline
 

@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 
 from planner_core.geometry.bspline import basis_matrix
 from planner_core.geometry.curves import COMPOSITE_DEGREE, CompositeCurve, Curve, Encoding
-from planner_core.maps.collision import point_clearances
+from planner_core.maps.clearance import point_clearances
 from planner_core.planning.methods.base import AttemptContext, CurveMethod, moved, noisy_copies
 from planner_core.planning.methods.composite_polygon import (
     BOX_CELLS,

@@ -19,7 +19,8 @@ from planner_core.geometry.bspline import clamped_knots, control_parameters
 from planner_core.geometry.curves import COMPOSITE_DEGREE, FREE_ENDS, CompositeCurve, Encoding
 from planner_core.geometry.ends import EndCondition
 from planner_core.geometry.polyline import arc_lengths, points_along, turn_cosines
-from planner_core.maps.collision import CurveCheck, check_pieces, point_clearances
+from planner_core.maps.clearance import point_clearances
+from planner_core.maps.collision import CurveCheck, check_pieces
 from planner_core.planning.methods.base import AttemptContext
 
 __all__ = [
