@@ -16,6 +16,7 @@ from planner_core.geometry.curves import (
 from planner_core.maps.grid import GridMap
 from planner_core.optimize import IterationInfo, OptimizeResult, minimize
 from planner_core.planning.cost import PathCost
+from planner_core.planning.refine import refine
 from planner_core.planning.settings import PlanSettings
 from planner_core.planning.verdict import Verdict, judge
 
@@ -110,6 +111,18 @@ def search(
     )
     polished = result.x if polish is None else polish(encoding, result.x, objective)
     searched = judge(grid, encoding, polished, settings)
+    if settings.refine_iterations > 0 and searched.acceptable:
+        refined = refine(
+            encoding,
+            polished,
+            grid,
+            settings.route_margin_for(grid),
+            settings.curvature_limit,
+            iterations=settings.refine_iterations,
+        ).positions
+        verdict = judge(grid, encoding, refined, settings)
+        if verdict.acceptable:
+            polished, searched = refined, verdict
     if (not searched.check.feasible or searched.reversals) and polished is not result.x:
         polished = result.x
         searched = judge(grid, encoding, polished, settings)

@@ -89,6 +89,8 @@ class PlanSettings:
             nearest ``start`` to its end seeds the plan; its method is the plan's.
         replan_iterations: iterations of the swarm that repairs a continued curve where
             its remaining part, moved to the new start, collides.
+        refine_iterations: most steps of the deterministic refinement of each attempt's best
+            curve (:mod:`planner_core.planning.refine`); 0 leaves the swarm's curve as it is.
         path_resolution: arc length between the result's poses (None: the map's cell size).
         frame_id: the frame the result's coordinates are in (the ROS output's header).
     """
@@ -128,6 +130,7 @@ class PlanSettings:
     goal_curvature: float | None = None
     warm_start: Curve | None = None
     replan_iterations: int = 20
+    refine_iterations: int = 30
     path_resolution: float | None = None
     frame_id: str = "map"
 
@@ -144,6 +147,7 @@ class PlanSettings:
             search_samples=1001,
             search_precision="double",
             bounds_margin=0.0,
+            refine_iterations=0,
         )
         return replace(base, **overrides)
 

@@ -1,0 +1,328 @@
+"""The deterministic refinement after the swarm: Levenberg-Marquardt on the curve's smoothness.
+
+Eq. 10 scores only the largest curvature and curvature derivative, so the swarm's best curve
+keeps noise wherever it costs nothing; a stochastic search is good at choosing the shape,
+poor at its last millimetres. :func:`refine` takes the swarm's best particle and minimises,
+over the same particle (so the end headings and curvatures stay held by construction),
+
+    ``E = l int kappa^2 ds + V l^3 int (dkappa/ds)^2 ds + P l^3 int kappa^4 ds
+         + G int |P'|^2 dt / (L_0 l) + (B / l) int ((m - d) / m)_+^2 ds
+         + K l int (|kappa| - k)_+^2 ds``
+
+with ``l`` the robot's scale (the route margin: the robot radius, at least two cells), ``L_0``
+the swarm curve's length, ``d`` the clearance from the planning grid's
+:class:`~planner_core.maps.distance.DistanceField`, ``m`` a margin of ``MARGIN_CELLS`` cells
+and ``k`` the curvature limit (``docs/design.md``, "The refinement"). The first three terms
+are the bending energy, the variation of the curvature and a soft peak of it; the fourth
+shortens the curve and fixes its parametrisation (every other term is geometric, so sliding
+control points along the curve would cost nothing); the last two keep the curve off the
+obstacles and below the limit. No step moves a point of the curve more than half its
+clearance towards an obstacle (conservative advancement), so the curve never jumps into one.
+
+``E`` is a sum of squares of per-node residuals, and each residual depends only on the curve's
+position and first three derivatives at its node, which are linear in the control points. A
+node of the composite curve sees six control points (a single Bezier curve all of them), so
+the Gauss-Newton matrix is assembled from one small block per node: the residuals' partial
+derivatives (a complex step, exact to rounding, vectorised over the nodes) times the local
+basis. The curvature terms are taken at Gauss-Legendre nodes of every piece, the clearance at
+points every half cell of the curve.
+
+The result is a proposal: the planner's exact verdict decides (a refined curve that collides,
+turns back or breaks the curvature limit is not returned).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from planner_core.geometry.curves import Encoding
+from planner_core.maps.distance import distance_field
+from planner_core.maps.grid import GridMap
+
+__all__ = ["Refinement", "SmoothnessEnergy", "refine"]
+
+FloatArray = NDArray[np.float64]
+
+NODES_PER_PIECE = 8
+CLEARANCE_SPACING_CELLS = 0.5
+MARGIN_CELLS = 0.5
+VARIATION = 0.1
+PEAK = 0.1
+GAUGE = 0.01
+BARRIER = 1.0
+LIMIT = 1.0e3
+STEP = 1e-30
+MAX_ITERATIONS = 30
+TOLERANCE = 1e-3
+STEP_FRACTIONS = (1.0, 0.5, 0.25)
+
+
+@dataclass(frozen=True)
+class Refinement:
+    """What :func:`refine` did: the particle it ends at, the energy before and after, and
+    the steps it took."""
+
+    positions: FloatArray
+    initial: float
+    final: float
+    iterations: int
+
+
+class _Nodes:
+    """Parameters ``t`` of a curve with quadrature ``weights`` and the local basis there:
+    node ``j`` sees the control points ``columns[j]`` (consecutive), ``basis[j, k]`` is the
+    ``k``-th derivative's row over them."""
+
+    def __init__(self, encoding: Encoding, t: FloatArray, weights: FloatArray, orders: int):
+        self.t, self.weights = t, weights
+        count = encoding.count
+        dense = np.stack([encoding.basis(t, k) for k in range(orders)])
+        support = np.abs(dense).sum(axis=0) > 1e-14 * float(np.abs(dense).max())
+        first = np.argmax(support, axis=1)
+        last = count - 1 - np.argmax(support[:, ::-1], axis=1)
+        self.width = int(np.max(last - first)) + 1
+        first = np.minimum(first, count - self.width)
+        self.columns = first[:, None] + np.arange(self.width)  # (M, width)
+        self.basis = np.stack([b[np.arange(t.size)[:, None], self.columns] for b in dense], axis=1)
+        # Nodes are in order of t, so the nodes that see the same control points are
+        # adjacent: their blocks are summed per run and added at rows 2 first .. of the
+        # unknowns (x_0, y_0, x_1, ...).
+        self.runs = np.flatnonzero(np.concatenate([[True], first[1:] != first[:-1]]))
+        self.run_first = 2 * first[self.runs]
+
+    def at(self, points: FloatArray) -> FloatArray:
+        """``(orders, M, 2)``: the curve of ``points`` and its derivatives at the nodes."""
+        return np.asarray(np.matmul(self.basis, points[self.columns]).transpose(1, 0, 2))
+
+    def add(
+        self, jacobian: FloatArray, residuals: FloatArray, normal: FloatArray, gradient: FloatArray
+    ) -> None:
+        """Add ``J^T J`` and ``J^T r`` of residuals ``(M, R)`` with Jacobians ``(M, R, 2 width)``
+        in the unknowns of each node's control points."""
+        blocks = np.matmul(jacobian.transpose(0, 2, 1), jacobian)
+        pulls = np.matmul(jacobian.transpose(0, 2, 1), residuals[:, :, None])[..., 0]
+        span = 2 * self.width
+        for start, block, pull in zip(
+            self.run_first,
+            np.add.reduceat(blocks, self.runs, axis=0),
+            np.add.reduceat(pulls, self.runs, axis=0),
+            strict=True,
+        ):
+            normal[start : start + span, start : start + span] += block
+            gradient[start : start + span] += pull
+
+
+class SmoothnessEnergy:
+    """``E`` of the module docstring over the particles of one encoding, with its
+    Gauss-Newton matrix and gradient."""
+
+    def __init__(
+        self,
+        encoding: Encoding,
+        grid: GridMap,
+        positions: FloatArray,
+        scale: float,
+        curvature_limit: float | None = None,
+    ) -> None:
+        self.encoding = encoding
+        self.field = distance_field(grid)
+        self.scale = scale
+        self.margin = MARGIN_CELLS * grid.cell_size
+        self.limit = curvature_limit
+        self.count = encoding.count
+        pieces, order = encoding.piece_matrix().shape[:2]
+        nodes = max(NODES_PER_PIECE, 4 * (order - 1) // pieces)  # a single curve needs more
+        self.curvature_nodes = _Nodes(encoding, *_gauss_nodes(encoding.breaks, nodes), 4)
+        points = encoding.control_points(positions)
+        speed = np.hypot(*self.curvature_nodes.at(points)[1].T)
+        self.length = max(float(self.curvature_nodes.weights @ speed), grid.cell_size)
+        spacing = CLEARANCE_SPACING_CELLS * grid.cell_size
+        t, weights = _even_nodes(encoding.breaks, math.ceil(self.length / spacing) + 1)
+        self.clearance_nodes = _Nodes(encoding, t, weights * self.length, 1)
+
+    def evaluate(self, positions: FloatArray) -> tuple[float, FloatArray, FloatArray]:
+        """``E``, its Gauss-Newton matrix and gradient in the particle at ``positions``; keeps
+        what :meth:`step_fraction` needs."""
+        points = self.encoding.control_points(positions)
+        nodes = self.curvature_nodes
+        derivatives = nodes.at(points)
+        values, partial = self._geometric(derivatives)
+        count, rows = nodes.t.size, values.shape[0]
+        # d r / d (x_k, y_k): (M, R, 2, 3) @ (M, 1, 3, width) -> (M, R, width, 2)
+        by_node = partial.transpose(1, 0, 3, 2).reshape(count, 2 * rows, 3)
+        local = np.matmul(by_node, nodes.basis[:, 1:]).reshape(count, rows, 2, nodes.width)
+        size = 2 * self.count
+        normal, gradient = np.zeros((size, size)), np.zeros(size)
+        jacobian = local.transpose(0, 1, 3, 2).reshape(count, rows, -1)
+        nodes.add(jacobian, values.T, normal, gradient)
+        barrier, slope = self._clearance(points)
+        near = self.clearance_nodes
+        outer = slope[:, None, :] * near.basis[:, 0, :, None]  # (M, width, 2)
+        near.add(outer.reshape(near.t.size, 1, -1), barrier[:, None], normal, gradient)
+        self.layout = self._layout_jacobian(positions)
+        energy = float(np.sum(values * values) + barrier @ barrier)
+        return energy, self.layout.T @ normal @ self.layout, self.layout.T @ gradient
+
+    def energy(self, positions: FloatArray) -> float:
+        """``E`` alone."""
+        points = self.encoding.control_points(positions)
+        derivatives = self.curvature_nodes.at(points)
+        components = np.concatenate([d.T for d in derivatives[1:]])
+        values = self._residuals(components).real
+        barrier = self._clearance(points)[0]
+        return float(np.sum(values * values) + barrier @ barrier)
+
+    def step_fraction(self, step: FloatArray) -> float:
+        """The largest fraction (at most 1) of ``step`` that moves no clearance node, to first
+        order, more than half its clearance towards the obstacles (at the last
+        :meth:`evaluate`)."""
+        near = self.clearance_nodes
+        moved = (self.layout @ step).reshape(self.count, 2)[near.columns]
+        shift = np.matmul(near.basis[:, 0, None, :], moved)[:, 0]  # (M, 2)
+        towards = -np.einsum("mc,mc->m", shift, self.away)
+        approaching = towards > 0
+        if not approaching.any():
+            return 1.0
+        room = np.maximum(self.room[approaching], 0.0)
+        return float(min(1.0, np.min(0.5 * room / towards[approaching])))
+
+    def _geometric(self, derivatives: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """The geometric residuals at every curvature node and their partial derivatives in
+        the first three derivatives there: ``(R, M)`` and ``(R, M, 3, 2)``."""
+        components = np.concatenate([d.T for d in derivatives[1:]])  # x', y', x'', ...
+        values = self._residuals(components).real
+        partial = np.empty((6, *values.shape))
+        for c in range(6):
+            shifted = components.astype(np.complex128)
+            shifted[c] += 1j * STEP
+            partial[c] = self._residuals(shifted).imag
+        partial /= STEP
+        return values, np.moveaxis(partial.reshape(3, 2, *values.shape), (0, 1), (2, 3))
+
+    def _residuals(self, components: NDArray[np.generic]) -> NDArray[np.generic]:
+        """Bending, variation, peak, gauge (two) and limit residuals from ``[x', y', x'', y'',
+        x''', y''']`` (complex-safe, so a complex step gives their partial derivatives)."""
+        x1, y1, x2, y2, x3, y3 = components
+        weights, scale = self.curvature_nodes.weights, self.scale
+        speed_sq = x1 * x1 + y1 * y1
+        speed = np.sqrt(speed_sq)
+        cross12 = x1 * y2 - y1 * x2
+        kappa = cross12 / (speed_sq * speed)  # Eq. 5
+        cross13 = x1 * y3 - y1 * x3
+        dot12 = x1 * x2 + y1 * y2
+        kappa_ds = (cross13 * speed_sq - 3.0 * cross12 * dot12) / (speed_sq * speed_sq * speed_sq)
+        root_ds = np.sqrt(weights * speed)  # the square root of each node's share of ds
+        gauge = math.sqrt(GAUGE / (self.length * scale)) * np.sqrt(weights)
+        rows = [
+            math.sqrt(scale) * root_ds * kappa,
+            math.sqrt(VARIATION * scale**3) * root_ds * kappa_ds,
+            math.sqrt(PEAK * scale**3) * root_ds * kappa * kappa,
+            gauge * x1,
+            gauge * y1,
+        ]
+        if self.limit is not None:
+            sign = np.sign(kappa.real)
+            over = np.where(np.abs(kappa.real) > self.limit, sign * kappa - self.limit, 0.0)
+            rows.append(math.sqrt(LIMIT * scale) * root_ds * over)
+        return np.stack(rows)
+
+    def _clearance(self, points: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """``sqrt(B ds / l) (m - d)_+ / m`` at every clearance node and its gradient in the
+        node's position; keeps each node's clearance and direction away from obstacles."""
+        position = self.clearance_nodes.at(points)[0]
+        distance, gradient = self.field.clearance(position)
+        norm = np.maximum(np.hypot(gradient[:, 0], gradient[:, 1]), 1e-12)
+        self.room, self.away = distance, gradient / norm[:, None]
+        root = np.sqrt(BARRIER / self.scale * self.clearance_nodes.weights)
+        active = distance < self.margin
+        values = np.where(active, root * (self.margin - distance) / self.margin, 0.0)
+        slope = np.where(active, -root / self.margin, 0.0)[:, None] * gradient
+        return values, slope
+
+    def _layout_jacobian(self, positions: FloatArray) -> FloatArray:
+        """``d (x_0, y_0, .., x_{K-1}, y_{K-1}) / d positions``: one to one for the free inner
+        points; the end conditions' scalars by central differences (the layout is a
+        polynomial of degree 2 in them, so this is exact to rounding)."""
+        dimension = positions.size
+        h = 1e-6 * self.margin
+        probes = np.repeat(positions[None], 2 * dimension, axis=0)
+        index = np.arange(dimension)
+        probes[2 * index, index] += h
+        probes[2 * index + 1, index] -= h
+        points = self.encoding.control_points(probes).reshape(dimension, 2, 2 * self.count)
+        matrix = ((points[:, 0] - points[:, 1]) / (2 * h)).T
+        return np.where(np.abs(matrix) > 1e-9, matrix, 0.0)
+
+
+def refine(
+    encoding: Encoding,
+    positions: FloatArray,
+    grid: GridMap,
+    scale: float,
+    curvature_limit: float | None = None,
+    deadline: float | None = None,
+    iterations: int = MAX_ITERATIONS,
+) -> Refinement:
+    """Levenberg-Marquardt on :class:`SmoothnessEnergy` from ``positions``, within the
+    encoding's bounds, for at most ``iterations`` steps (module docstring)."""
+    energy = SmoothnessEnergy(encoding, grid, positions, scale, curvature_limit)
+    # The boxes of the inner points are the swarm's search space, not the curve's: only the
+    # end conditions' scalars keep theirs (a heading's ``a`` stays positive).
+    lower, upper = np.full(positions.size, -np.inf), np.full(positions.size, np.inf)
+    rows = encoding.layout.scalar_rows
+    lower[rows], upper[rows] = encoding.bounds[rows, 0], encoding.bounds[rows, 1]
+    current = np.clip(positions, lower, upper)
+    best, normal, gradient = energy.evaluate(current)
+    initial = best
+    damping, taken = 1e-2, 0
+    while taken < iterations and damping < 1e8:
+        if deadline is not None and time.perf_counter() > deadline:
+            break
+        diagonal = np.diag(normal)
+        floor = 1e-12 * max(float(diagonal.max()), 1.0)
+        step = -np.linalg.solve(normal + np.diag(damping * np.maximum(diagonal, floor)), gradient)
+        safe = energy.step_fraction(step)
+        for fraction in STEP_FRACTIONS:
+            trial = np.clip(current + safe * fraction * step, lower, upper)
+            value = energy.energy(trial)
+            if value < best:
+                break
+        if value >= best:
+            damping *= 8.0
+            continue
+        gain = best - value
+        current = trial
+        best, normal, gradient = energy.evaluate(current)
+        damping = max(damping / 3.0, 1e-9) if fraction == 1.0 else damping * 2.0
+        taken += 1
+        if gain <= TOLERANCE * best:
+            break
+    return Refinement(current, initial, best, taken)
+
+
+def _gauss_nodes(breaks: FloatArray, count: int) -> tuple[FloatArray, FloatArray]:
+    """Gauss-Legendre nodes of every piece ``[breaks[i], breaks[i + 1]]`` and their weights."""
+    nodes, weights = np.polynomial.legendre.leggauss(count)
+    left, right = breaks[:-1, None], breaks[1:, None]
+    half = 0.5 * (right - left)
+    t = (0.5 * (left + right) + half * nodes[None, :]).reshape(-1)
+    return t, (half * weights[None, :]).reshape(-1)
+
+
+def _even_nodes(breaks: FloatArray, count: int) -> tuple[FloatArray, FloatArray]:
+    """About ``count`` midpoints spread over the pieces by their share of ``t``, and the
+    share of ``t`` each stands for (summing to 1)."""
+    spans = np.diff(breaks)
+    per_piece = np.maximum(np.ceil(count * spans).astype(np.int64), 1)
+    t = np.concatenate(
+        [
+            lo + (np.arange(n) + 0.5) * (hi - lo) / n
+            for lo, hi, n in zip(breaks[:-1], breaks[1:], per_piece, strict=True)
+        ]
+    )
+    return t, np.repeat(spans / per_piece, per_piece)
