@@ -285,7 +285,8 @@ def refine(
             break
         diagonal = np.diag(normal)
         floor = 1e-12 * max(float(diagonal.max()), 1.0)
-        step = -np.linalg.solve(normal + np.diag(damping * np.maximum(diagonal, floor)), gradient)
+        damped = normal + np.diag(damping * np.maximum(diagonal, floor))
+        step: FloatArray = -np.linalg.solve(damped, gradient)
         safe = energy.step_fraction(step)
         for fraction in STEP_FRACTIONS:
             trial = np.clip(current + safe * fraction * step, lower, upper)
