@@ -286,7 +286,7 @@ def refine(
         diagonal = np.diag(normal)
         floor = 1e-12 * max(float(diagonal.max()), 1.0)
         damped = normal + np.diag(damping * np.maximum(diagonal, floor))
-        step: FloatArray = -np.linalg.solve(damped, gradient)
+        step = np.asarray(-np.linalg.solve(damped, gradient), dtype=np.float64)
         safe = energy.step_fraction(step)
         for fraction in STEP_FRACTIONS:
             trial = np.clip(current + safe * fraction * step, lower, upper)
