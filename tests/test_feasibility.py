@@ -7,12 +7,8 @@ import pytest
 
 from planner_core.geometry.bezier import evaluate
 from planner_core.maps.clearance import clearance, point_clearances
-from planner_core.maps.collision import (
-    CurveCheck,
-    ObstacleField,
-    check_pieces,
-    segment_violations,
-)
+from planner_core.maps.collision import ObstacleField, segment_violations
+from planner_core.maps.curve_check import CurveCheck, check_disc, check_pieces
 from planner_core.maps.grid import GridMap
 
 
@@ -134,3 +130,34 @@ def test_chain_verdict_maps_violations_to_the_global_parameter(paper_map: GridMa
     # cell 204 spans x 120-130, i.e. 40/75 .. 50/75 of the second piece (t from 0.25 to 1)
     assert t_start == pytest.approx(0.25 + 0.75 * 40 / 75, abs=1e-3)
     assert t_end == pytest.approx(0.25 + 0.75 * 50 / 75, abs=1e-3)
+
+
+def test_disc_verdict_matches_dense_clearance(paper_map: GridMap) -> None:
+    """A disc of radius r along a curve is feasible exactly when the curve keeps r from every
+    blocked cell (and stays on the map): checked against dense samples of random curves."""
+    rng = np.random.default_rng(5)
+    radius = 4.0
+    decided = 0
+    for _ in range(60):
+        points = np.vstack([[5.0, 5.0], rng.uniform(0, 160, (3, 2)), [155.0, 155.0]])
+        pieces = np.stack([points[:3], points[2:]])  # two quadratic pieces
+        pieces = np.stack(
+            [np.vstack([p[0], (p[0] + 2 * p[1]) / 3, (2 * p[1] + p[2]) / 3, p[2]]) for p in pieces]
+        )
+        verdict = check_disc(paper_map, pieces, np.array([0.0, 0.5, 1.0]), radius)
+        u = np.linspace(0.0, 1.0, 20001)
+        dense = np.concatenate([evaluate(p, u) for p in pieces])
+        on_map = bool(np.all((dense >= 0.0) & (dense <= 160.0)))
+        least = float(point_clearances(paper_map, dense).min())
+        if on_map and least >= radius + 1e-3:
+            assert verdict.feasible and verdict.min_clearance == pytest.approx(least, abs=0.05)
+            decided += 1
+        elif least <= radius - 1e-3 or not on_map:
+            assert not verdict.feasible and verdict.violations
+            cells = [cell for _, _, cell in verdict.violations if cell >= 0]
+            assert all(paper_map.blocked.reshape(-1)[cells])
+            decided += 1
+    assert decided >= 55
+    free_line = np.array([[[65.0, 2.0], [65.0, 8.0]]])  # 5 from blocked cell 7 (x 70-80)
+    assert check_disc(paper_map, free_line, np.array([0.0, 1.0]), 4.9).feasible
+    assert not check_disc(paper_map, free_line, np.array([0.0, 1.0]), 5.1).feasible

@@ -15,7 +15,7 @@ from scipy.spatial import cKDTree
 
 from planner_core.maps.grid import GridMap
 
-__all__ = ["clearance", "point_clearances"]
+__all__ = ["clearance", "point_clearances", "segment_clearances"]
 
 FloatArray = NDArray[np.float64]
 
@@ -84,3 +84,78 @@ def clearance(grid: GridMap, points: ArrayLike) -> float:
     best = float(_square_distance(xy, lows[nearest], grid.cell_size).min())
     contenders = xy[centre_distance - reach <= best]
     return min(best, float(point_clearances(grid, contenders, best).min(initial=best)))
+
+
+_CORNERS = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0]])
+
+
+def segment_clearances(
+    grid: GridMap, starts: ArrayLike, ends: ArrayLike, reach: float
+) -> tuple[FloatArray, NDArray[np.int64]]:
+    """The distance from each segment ``starts[i] -> ends[i]`` to the nearest blocked cell
+    (0 where it meets one), exact where it is below ``reach`` (``inf`` beyond), and that
+    cell's number (-1 beyond the reach).
+
+    Between a segment and a square that do not meet, the least distance is from an end of
+    one to the other: the segment's ends to the square, or the square's corners to the
+    segment. The squares looked at are the boundary cells (a blocked cell with a free
+    neighbour) whose centre lies within ``reach`` plus half the segment and half a cell
+    diagonal of the segment's midpoint, with a blocked end of a segment counted as 0.
+    """
+    a = np.asarray(starts, dtype=np.float64).reshape(-1, 2)
+    b = np.asarray(ends, dtype=np.float64).reshape(-1, 2)
+    distance = np.full(a.shape[0], math.inf)
+    cells = np.full(a.shape[0], -1, dtype=np.int64)
+    tree, lows = grid.derived("boundary_tree", lambda: _boundary_tree(grid))
+    if tree is None or a.size == 0:
+        return distance, cells
+    size = grid.cell_size
+    middle = 0.5 * (a + b)
+    bound = reach + 0.5 * np.hypot(*(b - a).T) + size * math.sqrt(0.5)
+    centre, _ = tree.query(middle, distance_upper_bound=float(bound.max()))
+    candidates = np.flatnonzero(centre <= bound)
+    if candidates.size:
+        neighbours = tree.query_ball_point(middle[candidates], bound[candidates])
+        counts = np.fromiter((len(n) for n in neighbours), dtype=np.int64, count=candidates.size)
+        owners = np.repeat(candidates, counts)
+        near = np.concatenate([np.asarray(n, dtype=np.int64) for n in neighbours])
+        gaps = _segment_square_distance(a[owners], b[owners], lows[near], size)
+        order = np.lexsort((gaps, owners))
+        first = order[np.concatenate([[True], owners[order][1:] != owners[order][:-1]])]
+        kept = first[gaps[first] < reach]
+        distance[owners[kept]] = gaps[kept]
+        x0, y0 = grid.origin
+        column = np.floor((lows[near[kept], 0] - x0) / size + 0.5).astype(np.int64)
+        row = np.floor((lows[near[kept], 1] - y0) / size + 0.5).astype(np.int64)
+        cells[owners[kept]] = row * grid.width + column
+    for end in (a, b):  # an end deep inside an obstacle has no boundary cell near it
+        inside = grid.cell_of(end[:, 0], end[:, 1]) >= 0
+        blocked = inside & ~grid.points_feasible(end)
+        distance[blocked] = 0.0
+        cells[blocked] = grid.cell_of(end[blocked, 0], end[blocked, 1])
+    return distance, cells
+
+
+def _segment_square_distance(
+    a: FloatArray, b: FloatArray, lows: FloatArray, size: float
+) -> FloatArray:
+    """Distance between segments ``a -> b`` and the squares ``[low, low + size]^2`` paired
+    with them (0 where they meet)."""
+    ends = np.minimum(_square_distance(a, lows, size), _square_distance(b, lows, size))
+    corners = lows[:, None, :] + size * _CORNERS  # (N, 4, 2)
+    along = b - a
+    length_sq = np.maximum(np.einsum("nc,nc->n", along, along), 1e-300)
+    u = np.einsum("nkc,nc->nk", corners - a[:, None], along) / length_sq[:, None]
+    foot = a[:, None] + np.clip(u, 0.0, 1.0)[..., None] * along[:, None]
+    gap = corners - foot
+    to_corners = np.sqrt(np.einsum("nkc,nkc->nk", gap, gap)).min(axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t1 = (lows - a) / along
+        t2 = (lows + size - a) / along
+    flat = along == 0
+    within = (a >= lows) & (a <= lows + size)
+    near_t = np.where(flat, np.where(within, -np.inf, np.inf), np.minimum(t1, t2))
+    far_t = np.where(flat, np.where(within, np.inf, -np.inf), np.maximum(t1, t2))
+    enter, leave = near_t.max(axis=1), far_t.min(axis=1)
+    meets = (enter <= leave) & (leave >= 0.0) & (enter <= 1.0)
+    return np.where(meets, 0.0, np.minimum(ends, to_corners))

@@ -19,21 +19,15 @@ Three levels, from fast to exact:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from planner_core.geometry.bezier import derivative_control_points, evaluate
-from planner_core.maps.clearance import clearance
 from planner_core.maps.grid import GridMap
 
 __all__ = [
-    "CurveCheck",
     "ObstacleField",
-    "check_pieces",
-    "dense_sample_count",
     "obstacle_field",
     "segment_violations",
     "segments_violations",
@@ -433,111 +427,3 @@ def _segment_meets_box(
     enter = np.max(t_near, axis=-1)
     leave = np.min(t_far, axis=-1)
     return (enter < leave) & (leave > 0.0) & (enter < 1.0) & (high > low).all(axis=-1)
-
-
-@dataclass(frozen=True)
-class CurveCheck:
-    """The exact verdict on one curve.
-
-    Attributes:
-        feasible: the curve never enters a blocked cell (deeper than the tolerance) nor leaves
-            the map.
-        samples: how many samples the dense check used.
-        violations: ``(t_start, t_end, cell)`` for each run of offending segments; ``cell``
-            is -1 for the map edge.
-        min_clearance: smallest distance from the curve to a blocked cell (0 when it enters).
-    """
-
-    feasible: bool
-    samples: int
-    violations: list[tuple[float, float, int]]
-    min_clearance: float
-
-
-def dense_sample_count(control_points: ArrayLike, chord_tolerance: float) -> int:
-    """Samples needed so that the curve stays within ``chord_tolerance`` of its polyline.
-
-    Between samples ``dt`` apart a curve deviates from its chord by at most
-    ``dt^2 / 8 * max|P''|``, and ``max|P''|`` is bounded by the largest second-derivative
-    control point (convex hull property).
-    """
-    second = derivative_control_points(control_points, 2)
-    bound = float(np.max(np.linalg.norm(second, axis=-1)))
-    if bound == 0.0:
-        return 2
-    dt = math.sqrt(8.0 * chord_tolerance / bound)
-    return int(min(4_000_001, max(2, math.ceil(1.0 / dt) + 1)))
-
-
-def check_pieces(
-    grid: GridMap,
-    pieces: ArrayLike,
-    breaks: ArrayLike,
-    tolerance: float = 1e-6,
-    coarse_chord: float | None = None,
-) -> CurveCheck:
-    """Exact feasibility verdict for a chain of Bezier pieces ``(P, n + 1, 2)``.
-
-    Piece ``j`` covers the global parameters ``breaks[j] .. breaks[j + 1]``. Two levels: a
-    coarse polyline whose chords stay within ``coarse_chord`` of each piece (default 1 % of a
-    cell) is tested against blocked squares grown by that much; the intervals it cannot clear
-    are re-sampled finely enough (chord error ``tolerance / 2``) and tested against squares
-    shrunk by ``tolerance / 2``, so the curve is reported infeasible exactly when it reaches
-    more than ``tolerance`` into a blocked cell or beyond the map edge. Violations are given
-    in the global parameter, located to about 1/40 of a cell (samples are also at most half
-    a cell apart, and a twentieth in the re-sampled intervals).
-    """
-    chain = np.asarray(pieces, dtype=np.float64)
-    spans = np.asarray(breaks, dtype=np.float64)
-    chord = 0.5 * tolerance
-    coarse_tol = 0.01 * grid.cell_size if coarse_chord is None else coarse_chord
-    polygon = np.linalg.norm(np.diff(chain, axis=-2), axis=-1).sum(axis=-1)
-    steps = np.ceil(polygon / (0.5 * grid.cell_size)).astype(np.int64) + 1
-    coarse_u = [
-        np.linspace(0.0, 1.0, max(dense_sample_count(p, coarse_tol), int(n)))
-        for p, n in zip(chain, steps, strict=True)
-    ]
-    coarse = [evaluate(p, u) for p, u in zip(chain, coarse_u, strict=True)]
-    owner = np.concatenate([np.full(u.size - 1, j) for j, u in enumerate(coarse_u)])
-    left = np.concatenate([u[:-1] for u in coarse_u])
-    right = np.concatenate([u[1:] for u in coarse_u])
-    unsure, _ = segments_violations(
-        grid,
-        np.concatenate([c[:-1] for c in coarse]),
-        np.concatenate([c[1:] for c in coarse]),
-        shrink=-coarse_tol,
-    )
-    samples = sum(u.size for u in coarse_u)
-    runs: list[tuple[float, float, int]] = []
-    for piece in np.unique(owner[unsure]):
-        mine = unsure & (owner == piece)
-        fine_count = max(dense_sample_count(chain[piece], chord), int(20 * steps[piece]))
-        lo, hi = left[mine], right[mine]
-        per = np.maximum(2, np.ceil((hi - lo) * (fine_count - 1)).astype(np.int64) + 1)
-        interval = np.repeat(np.arange(per.size), per)
-        step = np.arange(interval.size) - np.repeat(np.cumsum(per) - per, per)
-        u = lo[interval] + (hi - lo)[interval] * step / (per[interval] - 1)
-        violated, cells = segment_violations(
-            grid, evaluate(chain[piece], u), shrink=tolerance - chord
-        )
-        violated &= interval[:-1] == interval[1:]  # no segment joins two separate intervals
-        samples += int(u.size)
-        if not violated.any():
-            continue
-        t = spans[piece] + u * (spans[piece + 1] - spans[piece])
-        flags = np.concatenate([[False], violated, [False]])
-        for first, end in zip(
-            np.flatnonzero(~flags[:-1] & flags[1:]),
-            np.flatnonzero(flags[:-1] & ~flags[1:]),
-            strict=True,
-        ):
-            named = cells[first:end][cells[first:end] >= 0]
-            runs.append((float(t[first]), float(t[end]), int(named[0]) if named.size else -1))
-    merged: list[tuple[float, float, int]] = []
-    for run in sorted(runs):  # runs of neighbouring intervals are one collision
-        if merged and run[0] <= merged[-1][1] + 1e-12:
-            merged[-1] = (merged[-1][0], max(merged[-1][1], run[1]), merged[-1][2])
-        else:
-            merged.append(run)
-    distance = 0.0 if merged else clearance(grid, np.concatenate(coarse))
-    return CurveCheck(not merged, samples, merged, distance)

@@ -34,9 +34,10 @@ REACH_CELLS = 4
 _OFFSETS = np.arange(-1, 3)
 
 
-def distance_field(grid: GridMap) -> DistanceField:
-    """The :class:`DistanceField` of a map, built once per map object."""
-    return grid.derived("distance_field", lambda: DistanceField(grid))
+def distance_field(grid: GridMap, reach: int = REACH_CELLS) -> DistanceField:
+    """The :class:`DistanceField` of a map capped at ``reach`` cells, built once per map
+    object and reach."""
+    return grid.derived(("distance_field", reach), lambda: DistanceField(grid, reach))
 
 
 def _square_distance(free: NDArray[np.bool_]) -> FloatArray:

@@ -60,6 +60,10 @@ class GridMap:
     cell_size: float = 1.0
     origin: tuple[float, float] = (0.0, 0.0)
     name: str | None = None
+    source: GridMap | None = field(default=None, repr=False, compare=False)
+    """For a map inflated by a robot radius, the map it was inflated from."""
+    radius: float = 0.0
+    """For a map inflated by a robot radius, that radius (0 for a map as given)."""
     _blocked_flat: NDArray[np.bool_] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -304,7 +308,9 @@ class GridMap:
                     max(0, -dy) : height - max(0, dy), max(0, -dx) : width - max(0, dx)
                 ]
                 grown[max(0, dy) : height - max(0, -dy), max(0, dx) : width - max(0, -dx)] |= src
-        return GridMap(grown, self.cell_size, origin=self.origin, name=self.name)
+        return GridMap(
+            grown, self.cell_size, origin=self.origin, name=self.name, source=self, radius=radius
+        )
 
 
 def _ros_origin(origin: Any) -> tuple[float, float]:

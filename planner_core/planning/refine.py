@@ -41,7 +41,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planner_core.geometry.curves import Encoding
-from planner_core.maps.distance import distance_field
+from planner_core.maps.distance import REACH_CELLS, distance_field
 from planner_core.maps.grid import GridMap
 
 __all__ = ["Refinement", "SmoothnessEnergy", "refine"]
@@ -51,8 +51,8 @@ FloatArray = NDArray[np.float64]
 NODES_PER_PIECE = 8
 CLEARANCE_SPACING_CELLS = 0.5
 MARGIN_CELLS = 0.5
-VARIATION = 0.1
-PEAK = 0.1
+VARIATION = 0.5
+PEAK = 0.5
 GAUGE = 0.01
 BARRIER = 1.0
 LIMIT = 1.0e3
@@ -130,7 +130,10 @@ class SmoothnessEnergy:
         curvature_limit: float | None = None,
     ) -> None:
         self.encoding = encoding
-        self.field = distance_field(grid)
+        # the clearance of the robot's disc: on an inflated map, on the map it came from
+        self.offset = grid.radius
+        reach = math.ceil(grid.radius / grid.cell_size) + REACH_CELLS
+        self.field = distance_field(grid if grid.source is None else grid.source, reach)
         self.scale = scale
         self.margin = MARGIN_CELLS * grid.cell_size
         self.limit = curvature_limit
@@ -236,6 +239,7 @@ class SmoothnessEnergy:
         node's position; keeps each node's clearance and direction away from obstacles."""
         position = self.clearance_nodes.at(points)[0]
         distance, gradient = self.field.clearance(position)
+        distance = distance - self.offset
         norm = np.maximum(np.hypot(gradient[:, 0], gradient[:, 1]), 1e-12)
         self.room, self.away = distance, gradient / norm[:, None]
         root = np.sqrt(BARRIER / self.scale * self.clearance_nodes.weights)

@@ -17,7 +17,7 @@ from planner_core.geometry.curves import (
 )
 from planner_core.geometry.poses import along_arc_length
 from planner_core.maps.clearance import clearance
-from planner_core.maps.collision import CurveCheck
+from planner_core.maps.curve_check import CurveCheck
 from planner_core.maps.grid import GridMap
 from planner_core.planning.cost import PathCost
 from planner_core.planning.methods import AttemptContext

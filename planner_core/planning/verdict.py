@@ -11,7 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planner_core.geometry.curves import CurveProfile, Encoding
-from planner_core.maps.collision import CurveCheck, check_pieces
+from planner_core.maps.curve_check import CurveCheck, check_curve
 from planner_core.maps.grid import GridMap
 from planner_core.planning.settings import PlanSettings
 
@@ -46,7 +46,7 @@ def judge(
 ) -> Verdict:
     """The verdict on the curve of particle ``positions`` on ``grid``."""
     points = encoding.control_points(positions)
-    check = check_pieces(grid, encoding.pieces(points), encoding.breaks, settings.tolerance)
+    check = check_curve(grid, encoding.pieces(points), encoding.breaks, settings.tolerance)
     knots = np.unique(np.concatenate([encoding.breaks, np.linspace(0.0, 1.0, 33)]))
     length = float(encoding.arc_length(points, knots)[-1])
     samples = encoding.profile_samples(output_samples(settings, grid, length))

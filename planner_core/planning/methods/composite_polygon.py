@@ -20,7 +20,7 @@ from planner_core.geometry.curves import COMPOSITE_DEGREE, FREE_ENDS, CompositeC
 from planner_core.geometry.ends import EndCondition
 from planner_core.geometry.polyline import arc_lengths, points_along, turn_cosines
 from planner_core.maps.clearance import point_clearances
-from planner_core.maps.collision import CurveCheck, check_pieces
+from planner_core.maps.curve_check import CurveCheck, check_curve
 from planner_core.planning.methods.base import AttemptContext
 
 __all__ = [
@@ -104,7 +104,7 @@ def _aimed(
 def check_polygon(
     encoding: Encoding, control_points: FloatArray, context: AttemptContext
 ) -> CurveCheck:
-    return check_pieces(
+    return check_curve(
         context.grid, encoding.pieces(control_points), encoding.breaks, context.tolerance
     )
 
