@@ -5,12 +5,13 @@ keeps noise wherever it costs nothing; a stochastic search is good at choosing t
 poor at its last millimetres. :func:`refine` takes the swarm's best particle and minimises,
 over the same particle (so the end headings and curvatures stay held by construction),
 
-    ``E = l int kappa^2 ds + V l^3 int (dkappa/ds)^2 ds + P l^3 int kappa^4 ds
-         + G int |P'|^2 dt / (L_0 l) + (B / l) int ((m - d) / m)_+^2 ds
-         + K l int (|kappa| - k)_+^2 ds``
+    ``E = [l int kappa^2 ds + V l^3 int (dkappa/ds)^2 ds + P l^3 int kappa^4 ds
+           + (B / l) int ((m - d) / m)_+^2 ds + K l int (|kappa| - k)_+^2 ds] / S_0
+         + G int |P'|^2 dt / L_0^2``
 
 with ``l`` the robot's scale (the route margin: the robot radius, at least two cells), ``L_0``
-the swarm curve's length, ``d`` the clearance from the planning grid's
+the swarm curve's length, ``S_0`` the first three terms on the swarm's curve (at least
+``FLOOR``: so long and short paths are weighed alike), ``d`` the clearance from the planning grid's
 :class:`~planner_core.maps.distance.DistanceField`, ``m`` a margin of ``MARGIN_CELLS`` cells
 and ``k`` the curvature limit (``docs/design.md``, "The refinement"). The first three terms
 are the bending energy, the variation of the curvature and a soft peak of it; the fourth
@@ -48,12 +49,14 @@ __all__ = ["Refinement", "SmoothnessEnergy", "refine"]
 
 FloatArray = NDArray[np.float64]
 
-NODES_PER_PIECE = 8
-CLEARANCE_SPACING_CELLS = 0.5
+NODES_PER_PIECE = 6
+CLEARANCE_SPACING_CELLS = 2.0
 MARGIN_CELLS = 0.5
 VARIATION = 0.5
 PEAK = 0.5
 GAUGE = 0.01
+FLOOR = 1e-3
+REACH = 0.3
 BARRIER = 1.0
 LIMIT = 1.0e3
 STEP = 1e-30
@@ -89,11 +92,11 @@ class _Nodes:
         first = np.minimum(first, count - self.width)
         self.columns = first[:, None] + np.arange(self.width)  # (M, width)
         self.basis = np.stack([b[np.arange(t.size)[:, None], self.columns] for b in dense], axis=1)
-        # Nodes are in order of t, so the nodes that see the same control points are
-        # adjacent: their blocks are summed per run and added at rows 2 first .. of the
-        # unknowns (x_0, y_0, x_1, ...).
-        self.runs = np.flatnonzero(np.concatenate([[True], first[1:] != first[:-1]]))
-        self.run_first = 2 * first[self.runs]
+        # the unknowns (x_0, y_0, x_1, ...) of each node's control points, and the places of
+        # each node's block in the (2 K, 2 K) normal matrix
+        unknowns = (2 * first[:, None] + np.arange(2 * self.width)).astype(np.int64)
+        self.unknowns = unknowns
+        self.places = (unknowns[:, :, None] * (2 * count) + unknowns[:, None, :]).reshape(-1)
 
     def at(self, points: FloatArray) -> FloatArray:
         """``(orders, M, 2)``: the curve of ``points`` and its derivatives at the nodes."""
@@ -106,15 +109,8 @@ class _Nodes:
         in the unknowns of each node's control points."""
         blocks = np.matmul(jacobian.transpose(0, 2, 1), jacobian)
         pulls = np.matmul(jacobian.transpose(0, 2, 1), residuals[:, :, None])[..., 0]
-        span = 2 * self.width
-        for start, block, pull in zip(
-            self.run_first,
-            np.add.reduceat(blocks, self.runs, axis=0),
-            np.add.reduceat(pulls, self.runs, axis=0),
-            strict=True,
-        ):
-            normal[start : start + span, start : start + span] += block
-            gradient[start : start + span] += pull
+        normal += np.bincount(self.places, blocks.reshape(-1), normal.size).reshape(normal.shape)
+        gradient += np.bincount(self.unknowns.reshape(-1), pulls.reshape(-1), gradient.size)
 
 
 class SmoothnessEnergy:
@@ -147,6 +143,12 @@ class SmoothnessEnergy:
         spacing = CLEARANCE_SPACING_CELLS * grid.cell_size
         t, weights = _even_nodes(encoding.breaks, math.ceil(self.length / spacing) + 1)
         self.clearance_nodes = _Nodes(encoding, t, weights * self.length, 1)
+        # the smoothness terms and the barriers are measured against the swarm curve's own
+        # smoothness (at least FLOOR), so every path, long or short, is scaled alike
+        self.norm = 1.0
+        components = np.concatenate([d.T for d in self.curvature_nodes.at(points)[1:]])
+        start = self._residuals(components).real[:3]
+        self.norm = 1.0 / max(float(np.sum(start * start)), FLOOR)
 
     def evaluate(self, positions: FloatArray) -> tuple[float, FloatArray, FloatArray]:
         """``E``, its Gauss-Newton matrix and gradient in the particle at ``positions``; keeps
@@ -168,6 +170,7 @@ class SmoothnessEnergy:
         outer = slope[:, None, :] * near.basis[:, 0, :, None]  # (M, width, 2)
         near.add(outer.reshape(near.t.size, 1, -1), barrier[:, None], normal, gradient)
         self.layout = self._layout_jacobian(positions)
+        self.points = points
         energy = float(np.sum(values * values) + barrier @ barrier)
         return energy, self.layout.T @ normal @ self.layout, self.layout.T @ gradient
 
@@ -180,19 +183,30 @@ class SmoothnessEnergy:
         barrier = self._clearance(points)[0]
         return float(np.sum(values * values) + barrier @ barrier)
 
-    def step_fraction(self, step: FloatArray) -> float:
-        """The largest fraction (at most 1) of ``step`` that moves no clearance node, to first
-        order, more than half its clearance towards the obstacles (at the last
-        :meth:`evaluate`)."""
+    def safe_step(self, step: FloatArray) -> FloatArray:
+        """``step`` with the moves of some control points cut back: so that no clearance
+        node moves, to first order, more than half its clearance towards the obstacles (at
+        the last :meth:`evaluate`), and no control point more than ``REACH`` of its shorter
+        leg of the control polygon (a step cannot fold the curve into a cusp); the rest of
+        the curve moves in full."""
         near = self.clearance_nodes
-        moved = (self.layout @ step).reshape(self.count, 2)[near.columns]
-        shift = np.matmul(near.basis[:, 0, None, :], moved)[:, 0]  # (M, 2)
+        change = (self.layout @ step).reshape(self.count, 2)
+        shift = np.matmul(near.basis[:, 0, None, :], change[near.columns])[:, 0]  # (M, 2)
         towards = -np.einsum("mc,mc->m", shift, self.away)
         approaching = towards > 0
-        if not approaching.any():
-            return 1.0
+        allowed = np.ones(near.t.size)
         room = np.maximum(self.room[approaching], 0.0)
-        return float(min(1.0, np.min(0.5 * room / towards[approaching])))
+        allowed[approaching] = np.minimum(1.0, 0.5 * room / towards[approaching])
+        # each control point moves by the least share its nodes and its legs allow, and
+        # each unknown of the particle by the least share of the control points it moves
+        legs = np.hypot(*np.diff(self.points, axis=0).T)
+        shorter = np.minimum(np.concatenate([[np.inf], legs]), np.concatenate([legs, [np.inf]]))
+        distance = np.hypot(change[:, 0], change[:, 1])
+        share = np.minimum(1.0, REACH * shorter / np.maximum(distance, 1e-300))
+        np.minimum.at(share, near.columns.reshape(-1), np.repeat(allowed, near.width))
+        moves = (np.abs(self.layout) > 0).reshape(self.count, 2, -1).any(axis=1)
+        scale = np.where(moves, share[:, None], 1.0).min(axis=0)
+        return np.asarray(step * scale, dtype=np.float64)
 
     def _geometric(self, derivatives: FloatArray) -> tuple[FloatArray, FloatArray]:
         """The geometric residuals at every curvature node and their partial derivatives in
@@ -219,8 +233,8 @@ class SmoothnessEnergy:
         cross13 = x1 * y3 - y1 * x3
         dot12 = x1 * x2 + y1 * y2
         kappa_ds = (cross13 * speed_sq - 3.0 * cross12 * dot12) / (speed_sq * speed_sq * speed_sq)
-        root_ds = np.sqrt(weights * speed)  # the square root of each node's share of ds
-        gauge = math.sqrt(GAUGE / (self.length * scale)) * np.sqrt(weights)
+        root_ds = np.sqrt(self.norm * weights * speed)  # sqrt of each node's share of ds
+        gauge = math.sqrt(GAUGE) / self.length * np.sqrt(weights)
         rows = [
             math.sqrt(scale) * root_ds * kappa,
             math.sqrt(VARIATION * scale**3) * root_ds * kappa_ds,
@@ -242,7 +256,7 @@ class SmoothnessEnergy:
         distance = distance - self.offset
         norm = np.maximum(np.hypot(gradient[:, 0], gradient[:, 1]), 1e-12)
         self.room, self.away = distance, gradient / norm[:, None]
-        root = np.sqrt(BARRIER / self.scale * self.clearance_nodes.weights)
+        root = np.sqrt(self.norm * BARRIER / self.scale * self.clearance_nodes.weights)
         active = distance < self.margin
         values = np.where(active, root * (self.margin - distance) / self.margin, 0.0)
         slope = np.where(active, -root / self.margin, 0.0)[:, None] * gradient
@@ -291,22 +305,22 @@ def refine(
         floor = 1e-12 * max(float(diagonal.max()), 1.0)
         damped = normal + np.diag(damping * np.maximum(diagonal, floor))
         step = np.asarray(-np.linalg.solve(damped, gradient), dtype=np.float64)
-        safe = energy.step_fraction(step)
+        # the Gauss-Newton model's decrease for the full step: converged when it is small
+        if -(gradient @ step + 0.5 * step @ normal @ step) <= TOLERANCE * best:
+            break
+        safe = energy.safe_step(step)
         for fraction in STEP_FRACTIONS:
-            trial = np.clip(current + safe * fraction * step, lower, upper)
+            trial = np.clip(current + fraction * safe, lower, upper)
             value = energy.energy(trial)
             if value < best:
                 break
         if value >= best:
             damping *= 8.0
             continue
-        gain = best - value
         current = trial
         best, normal, gradient = energy.evaluate(current)
         damping = max(damping / 3.0, 1e-9) if fraction == 1.0 else damping * 2.0
         taken += 1
-        if gain <= TOLERANCE * best:
-            break
     return Refinement(current, initial, best, taken)
 
 
