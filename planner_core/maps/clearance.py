@@ -15,7 +15,7 @@ from scipy.spatial import cKDTree
 
 from planner_core.maps.grid import GridMap
 
-__all__ = ["clearance", "point_clearances", "segment_clearances"]
+__all__ = ["clearance", "nearest_obstacles", "point_clearances", "segment_clearances"]
 
 FloatArray = NDArray[np.float64]
 
@@ -159,3 +159,40 @@ def _segment_square_distance(
     enter, leave = near_t.max(axis=1), far_t.min(axis=1)
     meets = (enter <= leave) & (leave >= 0.0) & (enter <= 1.0)
     return np.where(meets, 0.0, np.minimum(ends, to_corners))
+
+
+def nearest_obstacles(
+    grid: GridMap, points: ArrayLike, reach: float
+) -> tuple[FloatArray, FloatArray]:
+    """The distance from each point to the nearest blocked cell and that cell's nearest
+    point, exact where the distance is below ``reach``; beyond it the distance is ``inf`` and
+    the nearest point the point itself. A point inside a blocked cell has distance 0 and
+    its own position as the nearest point."""
+    xy = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    distance = np.full(xy.shape[0], math.inf)
+    closest = xy.copy()
+    tree, lows = grid.derived("boundary_tree", lambda: _boundary_tree(grid))
+    if tree is None or xy.size == 0:
+        return distance, closest
+    size = grid.cell_size
+    bound = reach + size * math.sqrt(0.5)  # a square within reach has its centre this near
+    centre, _ = tree.query(xy, distance_upper_bound=bound)
+    candidates = np.flatnonzero(np.isfinite(centre))
+    if candidates.size:
+        neighbours = tree.query_ball_point(xy[candidates], bound)
+        counts = np.fromiter((len(n) for n in neighbours), dtype=np.int64, count=candidates.size)
+        owners = np.repeat(candidates, counts)
+        cells = np.concatenate([np.asarray(n, dtype=np.int64) for n in neighbours])
+        gaps = _square_distance(xy[owners], lows[cells], size)
+        order = np.lexsort((gaps, owners))
+        first = order[np.concatenate([[True], owners[order][1:] != owners[order][:-1]])]
+        near = first[gaps[first] < reach]
+        who = owners[near]
+        distance[who] = gaps[near]
+        low = lows[cells[near]]
+        closest[who] = np.clip(xy[who], low, low + size)
+    inside = grid.cell_of(xy[:, 0], xy[:, 1]) >= 0
+    blocked = inside & ~grid.points_feasible(xy)
+    distance[blocked] = 0.0
+    closest[blocked] = xy[blocked]
+    return distance, closest

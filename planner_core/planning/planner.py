@@ -435,5 +435,5 @@ def _attempt(
         rng,
         relay,
         remaining,
-        method.polish,
+        method,
     )

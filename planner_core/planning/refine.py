@@ -42,7 +42,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planner_core.geometry.curves import Encoding
-from planner_core.maps.distance import REACH_CELLS, distance_field
+from planner_core.maps.clearance import nearest_obstacles
 from planner_core.maps.grid import GridMap
 
 __all__ = ["Refinement", "SmoothnessEnergy", "refine"]
@@ -51,7 +51,9 @@ FloatArray = NDArray[np.float64]
 
 NODES_PER_PIECE = 6
 CLEARANCE_SPACING_CELLS = 2.0
+CLEARANCE_SPACING_SCALE = 0.25
 MARGIN_CELLS = 0.5
+LOOKOUT_CELLS = 2.0
 VARIATION = 0.5
 PEAK = 0.5
 GAUGE = 0.01
@@ -127,11 +129,11 @@ class SmoothnessEnergy:
     ) -> None:
         self.encoding = encoding
         # the clearance of the robot's disc: on an inflated map, on the map it came from
+        self.obstacles = grid if grid.source is None else grid.source
         self.offset = grid.radius
-        reach = math.ceil(grid.radius / grid.cell_size) + REACH_CELLS
-        self.field = distance_field(grid if grid.source is None else grid.source, reach)
         self.scale = scale
         self.margin = MARGIN_CELLS * grid.cell_size
+        self.lookout = LOOKOUT_CELLS * grid.cell_size
         self.limit = curvature_limit
         self.count = encoding.count
         pieces, order = encoding.piece_matrix().shape[:2]
@@ -140,7 +142,7 @@ class SmoothnessEnergy:
         points = encoding.control_points(positions)
         speed = np.hypot(*self.curvature_nodes.at(points)[1].T)
         self.length = max(float(self.curvature_nodes.weights @ speed), grid.cell_size)
-        spacing = CLEARANCE_SPACING_CELLS * grid.cell_size
+        spacing = min(CLEARANCE_SPACING_CELLS * grid.cell_size, CLEARANCE_SPACING_SCALE * scale)
         t, weights = _even_nodes(encoding.breaks, math.ceil(self.length / spacing) + 1)
         self.clearance_nodes = _Nodes(encoding, t, weights * self.length, 1)
         # the smoothness terms and the barriers are measured against the swarm curve's own
@@ -252,10 +254,13 @@ class SmoothnessEnergy:
         """``sqrt(B ds / l) (m - d)_+ / m`` at every clearance node and its gradient in the
         node's position; keeps each node's clearance and direction away from obstacles."""
         position = self.clearance_nodes.at(points)[0]
-        distance, gradient = self.field.clearance(position)
+        reach = self.offset + self.lookout
+        distance, nearest = nearest_obstacles(self.obstacles, position, reach)
+        away = position - nearest
+        norm = np.maximum(np.hypot(away[:, 0], away[:, 1]), 1e-12)
+        gradient = away / norm[:, None]
         distance = distance - self.offset
-        norm = np.maximum(np.hypot(gradient[:, 0], gradient[:, 1]), 1e-12)
-        self.room, self.away = distance, gradient / norm[:, None]
+        self.room, self.away = distance, gradient
         root = np.sqrt(self.norm * BARRIER / self.scale * self.clearance_nodes.weights)
         active = distance < self.margin
         values = np.where(active, root * (self.margin - distance) / self.margin, 0.0)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -20,7 +21,7 @@ from planner_core.planning.refine import refine
 from planner_core.planning.settings import PlanSettings
 from planner_core.planning.verdict import Verdict, judge
 
-__all__ = ["Attempt", "ReversalPenalty", "objective", "search"]
+__all__ = ["Attempt", "Finish", "ReversalPenalty", "objective", "search"]
 
 FloatArray = NDArray[np.float64]
 
@@ -77,7 +78,21 @@ def objective(
     return objective
 
 
-Polish = Callable[[Encoding, FloatArray, Callable[[FloatArray], FloatArray]], FloatArray]
+class Finish(Protocol):
+    """What a curve method does to the swarm's best curve before the verdict."""
+
+    refines: bool
+    """Whether the smoothness refinement (:mod:`planner_core.planning.refine`) follows."""
+
+    def polish(
+        self, encoding: Encoding, positions: FloatArray, cost: Callable[[FloatArray], FloatArray]
+    ) -> FloatArray:
+        """The swarm's best after the method's own polish (lowering ``cost``)."""
+        ...
+
+    def keeps_refinement(self, swarm_cost: float, refined_cost: float) -> bool:
+        """Whether a refined curve, feasible, replaces the swarm's given their search costs."""
+        ...
 
 
 def search(
@@ -91,12 +106,13 @@ def search(
     rng: np.random.Generator,
     relay: Callable[[IterationInfo], bool | None],
     remaining: float | None,
-    polish: Polish | None = None,
+    finish: Finish | None = None,
 ) -> Attempt:
-    """The swarm's search over ``encoding`` from ``initial``, the method's polish of its
-    best, and the exact verdict; the unpolished best replaces a polished one that collides
-    or turns back, and the first initial particle is returned instead when only it is
-    feasible (and does not turn back)."""
+    """The swarm's search over ``encoding`` from ``initial``, the method's polish and
+    refinement of its best (kept when the exact verdict accepts it and the method keeps it),
+    and the exact verdict; the unpolished best replaces a polished one that collides or turns
+    back, and the first initial particle is returned instead when only it is feasible (and
+    does not turn back)."""
     result = minimize(
         objective,
         encoding.bounds,
@@ -109,9 +125,14 @@ def search(
         time_budget_s=remaining,
         initial_positions=initial,
     )
-    polished = result.x if polish is None else polish(encoding, result.x, objective)
+    polished = result.x if finish is None else finish.polish(encoding, result.x, objective)
     searched = judge(grid, encoding, polished, settings)
-    if settings.refine_iterations > 0 and searched.acceptable:
+    if (
+        finish is not None
+        and finish.refines
+        and settings.refine_iterations > 0
+        and searched.acceptable
+    ):
         refined = refine(
             encoding,
             polished,
@@ -121,7 +142,8 @@ def search(
             iterations=settings.refine_iterations,
         ).positions
         verdict = judge(grid, encoding, refined, settings)
-        if verdict.acceptable:
+        costs = objective(np.stack([polished, refined]))
+        if verdict.acceptable and finish.keeps_refinement(float(costs[0]), float(costs[1])):
             polished, searched = refined, verdict
     if (not searched.check.feasible or searched.reversals) and polished is not result.x:
         polished = result.x

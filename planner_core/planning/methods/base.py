@@ -120,6 +120,8 @@ class CurveMethod(ABC):
     name: str
     default_algorithm = "improved_pso"
     follows_route = False
+    refines = True
+    """Whether the smoothness refinement follows the swarm (planning/refine.py)."""
 
     def curve_methods(self) -> tuple[CurveMethod, ...]:
         return (self,)
@@ -166,6 +168,10 @@ class CurveMethod(ABC):
     ) -> FloatArray:
         """Nothing to polish: the swarm's best is the attempt's curve."""
         return positions
+
+    def keeps_refinement(self, swarm_cost: float, refined_cost: float) -> bool:
+        """A feasible refined curve is kept: the method's aim is the smoothest curve."""
+        return True
 
     @abstractmethod
     def resume(self, context: AttemptContext, tail: Curve) -> tuple[Encoding, FloatArray]:

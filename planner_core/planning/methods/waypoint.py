@@ -92,5 +92,10 @@ class WayPointMethod(CurveMethod):
         inner = self._inner_guess(encoding, target, t)
         return encoding.positions(np.vstack([encoding.start, inner, encoding.goal]))
 
+    def keeps_refinement(self, swarm_cost: float, refined_cost: float) -> bool:
+        """The paper's methods are scored by Eq. 10: a refined curve is kept only where it
+        does not raise J."""
+        return refined_cost <= swarm_cost
+
     def search_samples(self, encoding: Encoding, context: AttemptContext) -> int:
         return WAYPOINT_SEARCH_SAMPLES
