@@ -7,6 +7,7 @@ import pytest
 
 from planner_core.geometry.bezier import evaluate
 from planner_core.geometry.kinematics import wheel_profile
+from planner_core.maps.clearance import point_clearances
 from planner_core.maps.grid import BUILTIN_MAPS, GridMap
 from planner_core.planning import NoPathError, PlanningError, PlanSettings, plan
 
@@ -256,7 +257,8 @@ def test_inflation_is_honoured(paper_map: GridMap) -> None:
     assert result.feasible and result.min_clearance >= 1.0
     inflated = fine.inflate(1.0)
     assert inflated.blocked.sum() > fine.blocked.sum()
-    assert inflated.points_feasible(np.stack([result.x, result.y], axis=-1)).all()
+    dense = result.curve.encoding().evaluate(result.control_points, np.linspace(0, 1, 20001), 0)
+    assert point_clearances(fine, dense).min() >= 1.0 - 1e-6  # the robot's disc, densely
 
 
 def test_max_curvature_limit_is_honoured_or_reported(paper_map: GridMap) -> None:

@@ -189,7 +189,10 @@ def _room() -> tuple[GridMap, float]:
 
 
 def test_a_heading_into_a_wall_is_infeasible_and_says_why() -> None:
-    grid, radius = _room()
+    """A robot touching the wall (its disc, radius 0.2 m: the inflated wall's edge is then
+    exactly the radius from the wall) cannot leave facing it."""
+    grid, _ = _room()
+    radius = 0.2
     inflated = grid.inflate(radius)
     edge = 0.05 * np.argmax(~inflated.blocked[10])  # where the inflated west wall ends
     start, goal = (float(edge), 0.5), (1.6, 0.5)
