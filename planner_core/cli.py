@@ -214,6 +214,16 @@ def collision_spans(
     return spans
 
 
+def _smoothness_line(result: PlannedPath) -> str:
+    """The returned path's smoothness figures (:mod:`planner_core.geometry.smoothness`)."""
+    smooth = result.smoothness
+    return (
+        f"  smoothness: bending energy {smooth.bending_energy:.4g}, total variation of k "
+        f"{smooth.curvature_variation:.4g}, sign changes {smooth.sign_changes}, "
+        f"max |k| {smooth.max_curvature:.4g}, max |dk/ds| {smooth.max_curvature_derivative:.4g}"
+    )
+
+
 def report(planned: Planned) -> str:
     """The verdict and the cost breakdown of one plan, as printed."""
     result, cost = planned.result, planned.result.cost
@@ -229,6 +239,7 @@ def report(planned: Planned) -> str:
         f"  length {cost['length']:.6g}, max |k| {cost['max_curvature']:.6g}, "
         f"max |dk/dt| {cost['max_curvature_derivative']:.6g}, "
         f"min clearance {result.min_clearance:.3g}",
+        _smoothness_line(result),
     ]
     spans = collision_spans(result.violations)
     for t_start, t_end, cells in spans[:MAX_SPANS]:

@@ -152,6 +152,15 @@ def test_plan_case_i_draws_both_paths(browser: Any, server: LiveServer, tmp_path
     result = PlanResult.model_validate(json.loads(saved.read_text()))
     assert result.feasible and result.seed == 1 and result.method == "bezier"
     assert len(result.path.x) == 1001 and len(result.control_points) == 7
+    shown = {  # the results table shows the smoothness of the result it holds
+        label: page.locator("#results tr", has=page.locator("th", has_text=label))
+        .locator("td")
+        .first.inner_text()
+        for label in ("curvature sign changes", "bending energy")
+    }
+    assert shown["curvature sign changes"] == str(result.smoothness.sign_changes)
+    assert result.smoothness.bending_energy is not None
+    assert float(shown["bending energy"]) == pytest.approx(result.smoothness.bending_energy, 1e-3)
     assert view.errors == []
     view.close()
 

@@ -82,6 +82,26 @@ class Cost(BaseModel):
     infeasible_samples: int
 
 
+class Smoothness(BaseModel):
+    """How smooth the returned path is, measured on its samples (``path.s``, ``curvature``,
+    ``curvature_derivative_ds``); lengths in map units (metres on ROS maps)."""
+
+    bending_energy: MaybeFloat = Field(
+        description="bending energy, the integral of kappa^2 ds along the path (1 / map unit); "
+        "a circle arc's is its angle over its radius"
+    )
+    curvature_variation: MaybeFloat = Field(
+        description="total variation of the curvature, the integral of |d kappa / ds| ds "
+        "(1 / map unit): how much the curvature swings in all, 0 on a line or an arc"
+    )
+    sign_changes: int = Field(
+        description="how often the path changes its turning direction (left to right or back); "
+        "stretches that turn the heading by less than one degree are noise and not counted"
+    )
+    max_curvature: MaybeFloat = Field(description="max |kappa| (1 / map unit)")
+    max_curvature_derivative: MaybeFloat = Field(description="max |d kappa / ds| (1 / map unit^2)")
+
+
 class Path(BaseModel):
     """The sampled path: curve parameter, position, arc length and heading (radians)."""
 
@@ -182,6 +202,7 @@ class PlanResult(BaseModel):
     min_clearance: float | None = Field(description="distance to the nearest blocked cell")
     max_curvature: MaybeFloat
     within_curvature_limit: bool
+    smoothness: Smoothness = Field(description="how smooth the returned path is")
     history: list[float | None] = Field(description=f"best search cost per iteration; {NOT_FINITE}")
     seed: int
     algorithm: str
@@ -245,6 +266,7 @@ class PlanResult(BaseModel):
             min_clearance=_finite(result.min_clearance),
             max_curvature=_finite(result.max_curvature),
             within_curvature_limit=result.within_curvature_limit,
+            smoothness=Smoothness(**json_safe(result.smoothness.as_dict())),
             history=_floats(result.history),
             seed=result.seed,
             algorithm=result.algorithm,

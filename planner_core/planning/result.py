@@ -16,6 +16,7 @@ from planner_core.geometry.curves import (
     joint_jumps,
 )
 from planner_core.geometry.poses import along_arc_length
+from planner_core.geometry.smoothness import Smoothness, smoothness
 from planner_core.maps.clearance import clearance
 from planner_core.maps.collision import CurveCheck
 from planner_core.maps.grid import GridMap
@@ -74,7 +75,9 @@ class PlanResult:
     ``(x, y, yaw)`` every ``path_resolution`` of arc length and at the goal, in ``frame_id``;
     ``continued`` says the curve continues ``warm_start`` (no fresh plan was needed).
     ``reversals`` are the parameters where a curve with end conditions turns back on itself
-    (a cusp); such a curve is ``infeasible`` even when collision-free.
+    (a cusp); such a curve is ``infeasible`` even when collision-free. ``smoothness`` holds
+    the returned path's bending energy, total variation of curvature, curvature sign changes
+    and peaks, measured on its profile (:mod:`planner_core.geometry.smoothness`).
     """
 
     control_points: FloatArray
@@ -109,6 +112,7 @@ class PlanResult:
     attempts: list[AttemptReport]
     grid_path: list[int]
     grid_length: float
+    smoothness: Smoothness
     segments: FloatArray | None = None
     knots: FloatArray | None = None
     joint_curvature_jumps: FloatArray | None = None
@@ -216,6 +220,7 @@ def assemble(
         attempts=reports,
         grid_path=[] if context.route is None else context.route.cells,
         grid_length=0.0 if context.route is None else context.route.grid_length,
+        smoothness=smoothness(profile.s, profile.curvature, profile.curvature_derivative_ds),
         segments=pieces,
         knots=encoding.knots,
         joint_curvature_jumps=jumps[0],
