@@ -214,6 +214,14 @@ def collision_spans(
     return spans
 
 
+def _integral_terms(cost: dict[str, float]) -> str:
+    """The integral smoothness terms of J where they count (the composite curve's)."""
+    bending, variation = cost["weighted_bending"], cost["weighted_curvature_variation"]
+    if not (bending or variation):
+        return ""
+    return f" + bending {bending:.6g} + curvature variation {variation:.6g}"
+
+
 def _smoothness_line(result: PlannedPath) -> str:
     """The returned path's smoothness figures (:mod:`planner_core.geometry.smoothness`)."""
     smooth = result.smoothness
@@ -235,7 +243,7 @@ def report(planned: Planned) -> str:
         f"  J {cost['total']:.6g} = length {cost['weighted_length']:.6g}"
         f" + curvature {cost['weighted_curvature']:.6g}"
         f" + curvature derivative {cost['weighted_curvature_derivative']:.6g}"
-        f" + penalty {cost['penalty']:.6g}",
+        f"{_integral_terms(cost)} + penalty {cost['penalty']:.6g}",
         f"  length {cost['length']:.6g}, max |k| {cost['max_curvature']:.6g}, "
         f"max |dk/dt| {cost['max_curvature_derivative']:.6g}, "
         f"min clearance {result.min_clearance:.3g}",

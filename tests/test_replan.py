@@ -7,6 +7,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from scipy.spatial import cKDTree
 
 from planner_core.geometry.curves import BezierCurve, CompositeCurve, CubicSegments, Curve, Encoding
 from planner_core.geometry.poses import Pose
@@ -232,6 +233,6 @@ def test_a_robot_off_its_path_just_before_a_knot_gets_a_smooth_correction(
     ahead = previous.s >= s + reach + 1.0
     assert ahead.sum() > 100
     far = np.stack([previous.x[ahead], previous.y[ahead]], axis=-1)
-    new = np.stack([result.x, result.y], axis=-1)
-    gaps = np.linalg.norm(far[:, None, :] - new[None, :, :], axis=-1).min(axis=1)
+    dense = result.curve.encoding().evaluate(result.control_points, np.linspace(0, 1, 20001), 0)
+    gaps = cKDTree(dense).query(far)[0]  # to the curve, not to its samples
     assert gaps.max() < 0.5 * 0.3  # beyond the blend it moved by less than half the offset

@@ -149,8 +149,9 @@ def plan_settings(request: PlanRequest) -> PlanSettings:
     default = CurveOptions.model_fields["method"].default
     method = base.method if search.paper_method and curve.method == default else curve.method
     weights = request.weights.model_dump()
-    if weights["length_scale"] is None:
-        weights["length_scale"] = base.weights.length_scale
+    for name in ("length_scale", "bending", "curvature_variation"):  # unset: the mode's default
+        if weights[name] is None:
+            weights[name] = getattr(base.weights, name)
     overrides: dict[str, Any] = {
         "method": method,
         "control_point_count": curve.control_points,
@@ -183,6 +184,8 @@ def plan_settings(request: PlanRequest) -> PlanSettings:
         value = getattr(search, name)
         if value is not None:
             overrides[name] = value
+    if opt.refine_iterations is not None:
+        overrides["refine_iterations"] = opt.refine_iterations
     if request.initial_control_points is not None:
         overrides["initial_control_points"] = tuple(
             (p.x, p.y) for p in request.initial_control_points
@@ -200,11 +203,14 @@ _FIELD_GROUPS = {
     "method": "curve",
     "max_pieces": "curve",
     "length_scale": "weights",
+    "bending": "weights",
+    "curvature_variation": "weights",
     "swarm_size": "optimizer",
     "iterations": "optimizer",
     "algorithm": "optimizer",
     "algorithm_options": "optimizer",
     "replan_iterations": "optimizer",
+    "refine_iterations": "optimizer",
     "path_resolution": "ros",
     "frame_id": "ros",
 }

@@ -259,6 +259,14 @@ class OptimizerOptions(Strict):
         le=1_000_000,
         description="iterations repairing a warm_start's remaining part where it collides",
     )
+    refine_iterations: int | None = Field(
+        None,
+        ge=0,
+        le=100_000,
+        description="most steps of the deterministic refinement of each attempt's best curve "
+        "after the swarm (smoothness, with a clearance barrier; a refined curve is returned "
+        "only when exactly feasible); default 30, 0 (off) with search.paper_method",
+    )
     seed: int | None = Field(None, ge=0, le=2**63 - 1, description="echoed in the result")
     options: dict[str, Any] = Field(default_factory=dict, description="algorithm options")
 
@@ -275,6 +283,18 @@ class Weights(Strict):
         description="the cost's length scale l in map units (curvature terms weigh w2 l^2 and "
         "w3 l^2, so J scales with the map's unit); default cell_size / 10, the paper's cells "
         "drawn 10 units wide; paper_method uses 1",
+    )
+    bending: Annotated[float, Field(ge=0, allow_inf_nan=False)] | None = Field(
+        None,
+        description="weight wb of the bending-energy term wb l^2 integral kappa^2 ds added to "
+        "Eq. 10 (scale-free like the rest of J); default per curve method: 40 for "
+        "composite, 0 (Eq. 10 exactly) for bezier and cubic_segments and with paper_method",
+    )
+    curvature_variation: Annotated[float, Field(ge=0, allow_inf_nan=False)] | None = Field(
+        None,
+        description="weight wv of the curvature-variation term wv l^4 integral (d kappa / ds)^2 "
+        "ds added to Eq. 10; default per curve method: 1.6e6 for composite, 0 for bezier "
+        "and cubic_segments and with paper_method",
     )
 
 

@@ -77,6 +77,12 @@ class Cost(BaseModel):
     weighted_length: MaybeFloat
     weighted_curvature: MaybeFloat
     weighted_curvature_derivative: MaybeFloat
+    weighted_bending: MaybeFloat = Field(
+        description="wb l^2 integral kappa^2 ds (0 where weights.bending is 0: Eq. 10)"
+    )
+    weighted_curvature_variation: MaybeFloat = Field(
+        description="wv l^4 integral (d kappa / ds)^2 ds (0 where weights.curvature_variation is 0)"
+    )
     penalty: MaybeFloat
     infeasible_length: MaybeFloat
     infeasible_samples: int

@@ -6,6 +6,13 @@ the curve parameter (``"ds"`` selects ``l^3 * max|dkappa/ds|``; ``docs/design.md
 taken at the samples of a :class:`~planner_core.geometry.curves.SampledCurve`, so one cost serves
 every curve encoding.
 
+Beyond Eq. 10, two integral smoothness terms (``docs/design.md``, "The cost's normalisation"):
+``wb * l^2 * integral kappa^2 ds`` (bending energy) and ``wv * l^4 * integral (dkappa/ds)^2 ds``,
+scale-free like the rest. Eq. 10 scores only the two peaks, so everything below them is free;
+these terms score the whole profile. Their weights default per curve method (the composite
+curve's many free points need them; the paper's single curve and the segments keep Eq. 10
+exactly): :meth:`CostWeights.resolved`.
+
 Scale-free (``docs/design.md``, "The cost's normalisation"): ``l`` is the length scale. The
 terms are those of Eq. 10 for the curve measured in units of ``l`` (lengths divided by ``l``,
 curvatures multiplied by it), multiplied back by ``l``: drawing the same map in other units
@@ -26,7 +33,7 @@ sample carrying its trapezoid share ``|P'(t_i)| * w_i``. It does not depend on t
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Literal
 
 import numpy as np
@@ -50,7 +57,9 @@ class CostWeights:
 
     ``length_scale`` is ``l`` of the normalised cost (map units); None means
     ``cell_size / 10``, the paper's cells drawn 10 units wide. 1 is the paper's literal
-    weighting in the map's own units.
+    weighting in the map's own units. ``bending`` (``wb``) and ``curvature_variation``
+    (``wv``) weight the integral smoothness terms; None is the curve method's default (0 for
+    the paper's methods, so J is Eq. 10 exactly).
     """
 
     length: float = 1.0
@@ -58,6 +67,20 @@ class CostWeights:
     curvature_derivative: float = 1000.0
     penalty_ratio: float = 30.0
     length_scale: float | None = None
+    bending: float | None = None
+    curvature_variation: float | None = None
+
+    def resolved(self, bending: float, curvature_variation: float) -> CostWeights:
+        """These weights with the integral terms left unset (None) given their defaults."""
+        return replace(
+            self,
+            bending=bending if self.bending is None else self.bending,
+            curvature_variation=(
+                curvature_variation
+                if self.curvature_variation is None
+                else self.curvature_variation
+            ),
+        )
 
     def scale_for(self, grid: GridMap) -> float:
         """``l`` on ``grid``."""
@@ -70,7 +93,8 @@ class CostWeights:
 class CostBreakdown:
     """Every term of J for a batch of curves (arrays of the batch shape).
 
-    ``total = weighted_length + weighted_curvature + weighted_curvature_derivative + penalty``.
+    ``total = weighted_length + weighted_curvature + weighted_curvature_derivative
+    + weighted_bending + weighted_curvature_variation + penalty``.
     """
 
     total: FloatArray
@@ -80,6 +104,8 @@ class CostBreakdown:
     weighted_length: FloatArray
     weighted_curvature: FloatArray
     weighted_curvature_derivative: FloatArray
+    weighted_bending: FloatArray
+    weighted_curvature_variation: FloatArray
     penalty: FloatArray
     infeasible_samples: NDArray[np.int64]
     infeasible_length: FloatArray
@@ -122,6 +148,8 @@ class PathCost:
         self.count = int(curve.matrix.shape[1])
         self.weights = weights or CostWeights()
         self.length_scale = self.weights.scale_for(grid)
+        self._bending = float(self.weights.bending or 0.0)
+        self._variation = float(self.weights.curvature_variation or 0.0)
         self.curvature_derivative = curvature_derivative
         self.curvature_limit = curvature_limit
         self.field = obstacle_field(grid, float(clearance))
@@ -185,6 +213,7 @@ class PathCost:
             np.abs(cross, out=scratch)
             scratch /= power
             max_kappa = scratch.max(axis=0)  # Eq. 5
+            bending = self._trapezoid @ (scratch * scratch * speed) if self._bending else None
             tight_length = None
             if self.curvature_limit is not None:
                 tight = scratch > self.curvature_limit
@@ -204,6 +233,14 @@ class PathCost:
             if self.curvature_derivative == "ds":
                 power *= speed
             numerator /= power
+            variation = None
+            if self._variation:  # (dkappa/ds)^2 |P'|: dkappa/dt^2 / |P'| or dkappa/ds^2 |P'|
+                np.multiply(numerator, numerator, out=scratch)
+                if self.curvature_derivative == "ds":
+                    scratch *= speed
+                else:
+                    scratch /= speed
+                variation = self._trapezoid @ scratch
         np.abs(numerator, out=numerator)
         max_dkappa = numerator.max(axis=0)
         length = self._trapezoid @ speed
@@ -217,8 +254,15 @@ class PathCost:
         weighted_curvature = w.curvature * scale**2 * max_kappa
         dkappa_scale = scale**3 if self.curvature_derivative == "ds" else scale**2
         weighted_dkappa = w.curvature_derivative * dkappa_scale * max_dkappa
+        weighted_bending = np.zeros_like(length)
+        if bending is not None:
+            weighted_bending = self._bending * scale**2 * bending
+        weighted_variation = np.zeros_like(length)
+        if variation is not None:
+            weighted_variation = self._variation * scale**4 * variation
         penalty = (w.penalty_ratio - 1.0) * w.length * bad_length
         total = weighted_length + weighted_curvature + weighted_dkappa + penalty
+        total = total + weighted_bending + weighted_variation
         if tight_length is not None:
             total = total + (w.penalty_ratio - 1.0) * w.length * tight_length
         total = np.where(np.isnan(total), np.inf, total)
@@ -234,6 +278,8 @@ class PathCost:
             weighted_length=shaped(weighted_length),
             weighted_curvature=shaped(weighted_curvature),
             weighted_curvature_derivative=shaped(weighted_dkappa),
+            weighted_bending=shaped(weighted_bending),
+            weighted_curvature_variation=shaped(weighted_variation),
             penalty=shaped(penalty),
             infeasible_samples=shaped(bad.sum(axis=0)),
             infeasible_length=shaped(bad_length),

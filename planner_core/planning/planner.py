@@ -314,7 +314,7 @@ def _continue(
         return None
     began = time.perf_counter()
     samples = settings.search_samples or method.search_samples(encoding, context)
-    cost = objective(encoding, samples, settings, grid, settings.weights.penalty_ratio)
+    cost = objective(encoding, samples, settings, grid, method.cost_weights(settings.weights))
     algorithm = method.algorithm(settings)
     verdict = judge(grid, encoding, centre, settings)
     if verdict.acceptable:
@@ -424,9 +424,10 @@ def _attempt(
         )
     samples = settings.search_samples or method.search_samples(encoding, context)
     ratio = settings.weights.penalty_ratio * settings.penalty_growth**attempt
+    weights = replace(method.cost_weights(settings.weights), penalty_ratio=ratio)
     return search(
         encoding,
-        objective(encoding, samples, settings, context.grid, ratio),
+        objective(encoding, samples, settings, context.grid, weights),
         initial,
         settings,
         context.grid,

@@ -21,7 +21,7 @@ from planner_core.maps.clearance import clearance
 from planner_core.maps.collision import CurveCheck
 from planner_core.maps.grid import GridMap
 from planner_core.planning.cost import PathCost
-from planner_core.planning.methods import AttemptContext
+from planner_core.planning.methods import CURVE_METHODS, AttemptContext
 from planner_core.planning.search import Attempt
 from planner_core.planning.settings import PlanSettings
 
@@ -146,7 +146,7 @@ def assemble(
     final_cost = PathCost(
         planning_grid,
         encoding.sampled(verdict.samples),
-        settings.weights,
+        CURVE_METHODS[encoding.method].cost_weights(settings.weights),
         0.0,
         settings.curvature_derivative,
     )
@@ -161,6 +161,8 @@ def assemble(
             "weighted_length",
             "weighted_curvature",
             "weighted_curvature_derivative",
+            "weighted_bending",
+            "weighted_curvature_variation",
             "penalty",
             "infeasible_length",
         )

@@ -4,7 +4,7 @@ exact verdict on its best curve."""
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -15,7 +15,7 @@ from planner_core.geometry.curves import (
 )
 from planner_core.maps.grid import GridMap
 from planner_core.optimize import IterationInfo, OptimizeResult, minimize
-from planner_core.planning.cost import PathCost
+from planner_core.planning.cost import CostWeights, PathCost
 from planner_core.planning.refine import refine
 from planner_core.planning.settings import PlanSettings
 from planner_core.planning.verdict import Verdict, judge
@@ -53,14 +53,15 @@ class Attempt:
 
 
 def objective(
-    encoding: Encoding, samples: int, settings: PlanSettings, grid: GridMap, ratio: float
+    encoding: Encoding, samples: int, settings: PlanSettings, grid: GridMap, weights: CostWeights
 ) -> Callable[[FloatArray], FloatArray]:
-    """The search cost of particles of ``encoding`` (with the reversal penalty where end
-    conditions hold it)."""
+    """The search cost of particles of ``encoding`` under ``weights`` (with the reversal
+    penalty where end conditions hold it)."""
+    ratio = weights.penalty_ratio
     cost = PathCost(
         grid,
         encoding.sampled(samples),
-        replace(settings.weights, penalty_ratio=ratio),
+        weights,
         settings.clearance_for(grid),
         settings.curvature_derivative,
         np.float32 if settings.search_precision == "single" else np.float64,

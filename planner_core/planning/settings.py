@@ -48,8 +48,9 @@ class PlanSettings:
         swarm_size, iterations: S and kmax (paper: 50 and 100).
         algorithm: registry name; None means ``improved_pso`` (``mdpso`` for cubic segments).
         algorithm_options: overrides of the algorithm's default options.
-        weights: Eq. 10 weights, the penalty ratio and the length scale (paper: 1, 10000, 1000,
-            30; the length scale ``cell_size / 10``).
+        weights: Eq. 10 weights, the penalty ratio, the length scale (paper: 1, 10000, 1000,
+            30; the length scale ``cell_size / 10``) and the integral smoothness terms' weights
+            (None: the curve method's default; 0 in paper mode, so J is Eq. 10 exactly).
         samples: samples of the returned path and profiles; None: 1001, or one per half cell
             of path where that is more.
         search_samples: samples per curve during the search; None: the method's choice (256
@@ -140,7 +141,7 @@ class PlanSettings:
         1001 samples, the weights in map units."""
         base = cls(
             method="bezier",
-            weights=CostWeights(length_scale=1.0),
+            weights=CostWeights(length_scale=1.0, bending=0.0, curvature_variation=0.0),
             initialization="random",
             max_attempts=1,
             clearance=0.0,

@@ -79,6 +79,7 @@ def check_settings(settings: PlanSettings, grid: GridMap) -> None:
         (settings.bounds_margin is None or settings.bounds_margin >= 0, "bounds_margin", ">= 0"),
         (settings.tolerance > 0, "tolerance", "> 0"),
         (settings.replan_iterations >= 1, "replan_iterations", ">= 1"),
+        (settings.refine_iterations >= 0, "refine_iterations", ">= 0"),
         (
             settings.path_resolution is None
             or (math.isfinite(settings.path_resolution) and settings.path_resolution > 0),

@@ -23,6 +23,7 @@ from planner_core.geometry.ends import EndCondition
 from planner_core.geometry.polyline import arc_lengths, length
 from planner_core.maps.grid import GridMap
 from planner_core.maps.route import Route
+from planner_core.planning.cost import CostWeights
 from planner_core.planning.search import Attempt
 from planner_core.planning.settings import PlanSettings
 
@@ -120,9 +121,17 @@ class CurveMethod(ABC):
     name: str
     default_algorithm = "improved_pso"
     follows_route = False
+    default_bending = 0.0
+    """``wb`` of the cost's bending term where the request leaves it unset (0: Eq. 10)."""
+    default_curvature_variation = 0.0
+    """``wv`` of the cost's curvature-variation term where the request leaves it unset."""
 
     def curve_methods(self) -> tuple[CurveMethod, ...]:
         return (self,)
+
+    def cost_weights(self, weights: CostWeights) -> CostWeights:
+        """``weights`` with the integral terms left unset given this method's defaults."""
+        return weights.resolved(self.default_bending, self.default_curvature_variation)
 
     def check(self, settings: PlanSettings) -> None:
         """No setting beyond the common ones to check."""

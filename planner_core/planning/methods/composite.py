@@ -41,6 +41,8 @@ SAMPLE_SPACING_CELLS = 2.5
 MERGE_RATIO = 0.1
 FIT_SAMPLES = 16
 POLISH_ROUNDS = 3
+BENDING = 40.0
+CURVATURE_VARIATION = 1.6e6
 
 
 class CompositeMethod(CurveMethod):
@@ -48,6 +50,13 @@ class CompositeMethod(CurveMethod):
 
     name = "composite"
     follows_route = True
+    # Eq. 10 scores only the two peaks: with 20-60 free control points the swarm's noise
+    # stays below them unless the whole profile is scored (``docs/design.md``). Kept small:
+    # the integral terms grow with the square of the curvature, and where they outweigh the
+    # length they drown the obstacle penalty (4e4 and 1.6e9 made J 800x the length on
+    # paper_fig3, and replan repairs then failed).
+    default_bending = BENDING
+    default_curvature_variation = CURVATURE_VARIATION
 
     def search_size(self, settings: PlanSettings) -> int:
         """The most samples a composite curve's cost takes (the curve follows the route)."""
