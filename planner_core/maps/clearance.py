@@ -15,7 +15,13 @@ from scipy.spatial import cKDTree
 
 from planner_core.maps.grid import GridMap
 
-__all__ = ["clearance", "nearest_obstacles", "point_clearances", "segment_clearances"]
+__all__ = [
+    "DiscField",
+    "clearance",
+    "nearest_obstacles",
+    "point_clearances",
+    "segment_clearances",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -196,3 +202,22 @@ def nearest_obstacles(
     distance[blocked] = 0.0
     closest[blocked] = xy[blocked]
     return distance, closest
+
+
+class DiscField:
+    """Which points are bad for a robot's disc of ``radius`` on ``grid`` (the map as given):
+    nearer than the radius to a blocked cell, or off the map; exact, by the clearance of
+    each point (the interface of :class:`~planner_core.maps.collision.ObstacleField`)."""
+
+    def __init__(self, grid: GridMap, radius: float) -> None:
+        self.grid = grid
+        self.radius = float(radius)
+
+    def bad_xy(self, x: FloatArray, y: FloatArray) -> NDArray[np.bool_]:
+        """True where the point ``(x, y)`` is nearer than the radius to an obstacle or off
+        the map."""
+        xy = np.stack([np.ravel(x), np.ravel(y)], axis=-1).astype(np.float64)
+        x_min, x_max, y_min, y_max = self.grid.extent
+        off = (xy[:, 0] < x_min) | (xy[:, 0] > x_max) | (xy[:, 1] < y_min) | (xy[:, 1] > y_max)
+        near = point_clearances(self.grid, xy, cap=self.radius) < self.radius
+        return np.asarray(off | near).reshape(np.shape(x))

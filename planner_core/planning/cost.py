@@ -34,7 +34,7 @@ sample carrying its trapezoid share ``|P'(t_i)| * w_i``. It does not depend on t
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from typing import Any, Literal
+from typing import Any, Literal, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -43,9 +43,16 @@ from planner_core.geometry.curves import SampledCurve
 from planner_core.maps.collision import obstacle_field
 from planner_core.maps.grid import GridMap
 
-__all__ = ["CostBreakdown", "CostWeights", "PathCost"]
-
 FloatArray = NDArray[np.float64]
+
+
+class Obstacles(Protocol):
+    """Which points of the samples are bad (in an obstacle, or off the map)."""
+
+    def bad_xy(self, x: FloatArray, y: FloatArray) -> NDArray[np.bool_]: ...
+
+
+__all__ = ["CostBreakdown", "CostWeights", "PathCost"]
 
 
 PAPER_CELL_SIZE = 10.0
@@ -126,6 +133,8 @@ class PathCost:
         curvature_limit: when set, the arc length where |kappa| exceeds it is penalised
             like the length in obstacles, ``(penalty_ratio - 1) * w1 * L_tight``, so the
             search steers below the limit (search only; the result reports whether it holds).
+        obstacles: which samples are bad (default: the :class:`ObstacleField` of ``grid``
+            and ``clearance``; the result's cost uses the robot's disc on the map as given).
     """
 
     def __init__(
@@ -137,6 +146,7 @@ class PathCost:
         curvature_derivative: Literal["dt", "ds"] = "dt",
         dtype: type[np.floating[Any]] = np.float64,
         curvature_limit: float | None = None,
+        obstacles: Obstacles | None = None,
     ) -> None:
         if curvature_derivative not in ("dt", "ds"):
             raise ValueError(
@@ -152,7 +162,7 @@ class PathCost:
         self._variation = float(self.weights.curvature_variation or 0.0)
         self.curvature_derivative = curvature_derivative
         self.curvature_limit = curvature_limit
-        self.field = obstacle_field(grid, float(clearance))
+        self.field = obstacle_field(grid, float(clearance)) if obstacles is None else obstacles
         self.dtype = np.dtype(dtype)
         self._matrix = curve.matrix.astype(self.dtype)
         self._trapezoid = curve.weights.astype(self.dtype)

@@ -17,7 +17,7 @@ from planner_core.geometry.curves import (
 )
 from planner_core.geometry.poses import along_arc_length
 from planner_core.geometry.smoothness import Smoothness, smoothness
-from planner_core.maps.clearance import clearance
+from planner_core.maps.clearance import DiscField, clearance
 from planner_core.maps.curve_check import CurveCheck
 from planner_core.maps.grid import GridMap
 from planner_core.planning.cost import PathCost
@@ -149,6 +149,7 @@ def assemble(
         CURVE_METHODS[encoding.method].cost_weights(settings.weights),
         0.0,
         settings.curvature_derivative,
+        obstacles=None if grid is planning_grid else DiscField(grid, planning_grid.radius),
     )
     breakdown = final_cost.breakdown(points)
     cost = {
