@@ -1,0 +1,200 @@
+"""The smoothness refinement after the swarm: its energy's derivatives against finite
+differences, and what a plan makes of it (never a curve the verdict rejects, seeded runs
+reproduced exactly, a smoother curve of about the same length)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from planner_core.geometry.curves import BezierCurve, CompositeCurve, Encoding
+from planner_core.geometry.ends import EndCondition
+from planner_core.maps.grid import GridMap
+from planner_core.planning import PlanResult, PlanSettings, plan
+from planner_core.planning import search as search_module
+from planner_core.planning.refine import Refinement, SmoothnessEnergy
+
+RADIUS = 0.2
+# through a corridor, passing a wall's tooth within the robot's radius plus the margin
+POLYGON = np.array(
+    [
+        [0.4, 1.0],
+        [0.9, 1.1],
+        [1.5, 1.3],
+        [2.0, 1.2],
+        [2.5, 1.12],
+        [3.0, 1.15],
+        [3.5, 1.0],
+        [4.1, 0.9],
+        [4.6, 0.8],
+    ]
+)
+START, GOAL = (0.6, 0.6), (5.4, 0.6)
+SETTINGS = PlanSettings(
+    seed=1, method="composite", iterations=60, swarm_size=30, inflation_radius=RADIUS
+)
+
+
+def _corridor() -> GridMap:
+    """5 m x 2 m at 0.1 m: walls above and below, a tooth up to y = 0.9 at x = 2.4..2.7."""
+    occupancy = np.zeros((20, 50))
+    occupancy[[0, -1]] = 1
+    occupancy[:9, 24:27] = 1
+    return GridMap.from_occupancy(occupancy, 0.1).inflate(RADIUS)
+
+
+def _winding() -> GridMap:
+    """6 m x 4 m at 0.1 m, walled, three walls from alternate sides: an S-shaped corridor."""
+    occupancy = np.zeros((40, 60))
+    occupancy[[0, -1]] = 1
+    occupancy[:, [0, -1]] = 1
+    occupancy[:28, 14:17] = 1
+    occupancy[12:, 29:32] = 1
+    occupancy[:28, 44:47] = 1
+    return GridMap.from_occupancy(occupancy, 0.1)
+
+
+def _encoding(kind: str) -> Encoding:
+    inner = len(POLYGON) - 2
+    bounds = np.zeros((2 * inner, 2))  # the energy does not read the search box
+    if kind == "bezier":
+        return BezierCurve(POLYGON[0], POLYGON[-1], inner, bounds)
+    free = CompositeCurve.through(POLYGON, bounds)
+    if kind == "composite":
+        return free
+    first = POLYGON[1] - POLYGON[0]
+    ends = (EndCondition(math.atan2(first[1], first[0]) + 0.1, 0.8), EndCondition())
+    return CompositeCurve(POLYGON[0], POLYGON[-1], inner, bounds, free.knots, ends)
+
+
+def _energy(kind: str) -> tuple[SmoothnessEnergy, np.ndarray]:
+    encoding = _encoding(kind)
+    positions = encoding.positions(POLYGON)
+    energy = SmoothnessEnergy(encoding, _corridor(), positions, RADIUS, curvature_limit=2.0)
+    return energy, positions
+
+
+def _residuals(energy: SmoothnessEnergy, positions: np.ndarray) -> np.ndarray:
+    """The residual vector ``r`` of ``E = |r|^2`` (the test checks it sums to ``energy``)."""
+    points = energy.encoding.control_points(positions)
+    derivatives = energy.curvature_nodes.at(points)
+    components = np.concatenate([d.T for d in derivatives[1:]])
+    geometric = np.asarray(energy._residuals(components).real).reshape(-1)
+    return np.concatenate([geometric, energy._clearance(points)[0]])
+
+
+def _central(
+    function: Callable[[np.ndarray], float | np.ndarray], positions: np.ndarray, step: float
+) -> np.ndarray:
+    """Central differences of ``function`` (scalar or vector) in every coordinate."""
+    columns = []
+    for i in range(positions.size):
+        shift = np.zeros_like(positions)
+        shift[i] = step
+        ahead, behind = function(positions + shift), function(positions - shift)
+        columns.append((np.asarray(ahead) - np.asarray(behind)) / (2 * step))
+    return np.stack(columns, axis=-1)
+
+
+KINDS = ["composite", "composite_with_start_pose", "bezier"]
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_the_gradient_is_half_the_energys_finite_difference_gradient(kind: str) -> None:
+    """``E = |r|^2`` and ``g = J^T r``: the gradient of ``E`` is ``2 g``."""
+    energy, positions = _energy(kind)
+    value, _, gradient = energy.evaluate(positions)
+    assert value == pytest.approx(energy.energy(positions), rel=1e-12)
+    assert np.count_nonzero(energy.room < energy.margin) >= 3  # the barrier is active
+    if kind == "composite_with_start_pose":
+        assert energy.encoding.layout.scalar_rows.size == 2  # a and b of the start
+    numeric = _central(energy.energy, positions, 1e-6)
+    scale = np.abs(numeric).max()
+    np.testing.assert_allclose(2.0 * gradient, numeric, rtol=0, atol=1e-6 * scale)
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_the_gauss_newton_matrix_is_jt_j_of_the_residuals(kind: str) -> None:
+    energy, positions = _energy(kind)
+    value, normal, gradient = energy.evaluate(positions)
+    residuals = _residuals(energy, positions)
+    assert residuals @ residuals == pytest.approx(value, rel=1e-12)
+    jacobian = _central(lambda p: _residuals(energy, p), positions, 1e-6)
+    scale = np.abs(normal).max()
+    np.testing.assert_allclose(normal, jacobian.T @ jacobian, rtol=0, atol=1e-6 * scale)
+    np.testing.assert_allclose(gradient, jacobian.T @ residuals, rtol=0, atol=1e-6 * scale)
+    np.testing.assert_allclose(normal, normal.T, rtol=0, atol=1e-12 * scale)
+    assert np.linalg.eigvalsh(normal).min() >= -1e-9 * scale  # positive semi-definite
+
+
+@pytest.fixture(scope="module")
+def winding() -> GridMap:
+    return _winding()
+
+
+@pytest.fixture(scope="module")
+def unrefined(winding: GridMap) -> PlanResult:
+    return plan(winding, START, GOAL, replace(SETTINGS, refine_iterations=0))
+
+
+@pytest.fixture(scope="module")
+def refined(winding: GridMap) -> PlanResult:
+    return plan(winding, START, GOAL, SETTINGS)
+
+
+def _disc_clearance(grid: GridMap, points: np.ndarray) -> float:
+    """The least distance from ``points`` to a blocked square of ``grid``, by brute force."""
+    rows, cols = np.nonzero(grid.blocked)
+    low = np.stack([cols, rows], axis=-1) * grid.cell_size + np.asarray(grid.origin)
+    least = math.inf
+    for chunk in np.array_split(points, max(1, len(points) // 2000)):
+        gap = np.maximum(np.maximum(low - chunk[:, None], chunk[:, None] - low - grid.cell_size), 0)
+        least = min(least, float(np.sqrt((gap * gap).sum(axis=-1)).min()))
+    return least
+
+
+def test_a_refined_curve_the_verdict_rejects_is_not_returned(
+    winding: GridMap, unrefined: PlanResult, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A refinement whose curve runs through a wall: the plan keeps the swarm's curve, the
+    same result as without refinement."""
+    wall = np.array([3.05, 2.5])  # inside the middle wall
+    calls: list[int] = []
+
+    def through_the_wall(
+        encoding: Encoding, positions: np.ndarray, *args: object, **kwargs: object
+    ) -> Refinement:
+        calls.append(positions.size)
+        return Refinement(np.tile(wall, positions.size // 2), 1.0, 0.0, 1)
+
+    monkeypatch.setattr(search_module, "refine", through_the_wall)
+    result = plan(winding, START, GOAL, SETTINGS)
+    assert calls  # the refinement ran
+    assert result.feasible and result.status == "succeeded"
+    np.testing.assert_array_equal(result.control_points, unrefined.control_points)
+    assert result.cost == unrefined.cost
+
+
+def test_the_same_request_and_seed_give_the_same_refined_curve(
+    winding: GridMap, refined: PlanResult, unrefined: PlanResult
+) -> None:
+    again = plan(winding, START, GOAL, SETTINGS)
+    np.testing.assert_array_equal(again.control_points, refined.control_points)
+    assert again.cost == refined.cost
+    assert not np.array_equal(refined.control_points, unrefined.control_points)  # refined
+
+
+def test_the_refinement_lowers_the_bending_energy_and_keeps_the_curve_feasible(
+    winding: GridMap, refined: PlanResult, unrefined: PlanResult
+) -> None:
+    assert unrefined.feasible and refined.feasible
+    before, after = unrefined.smoothness, refined.smoothness
+    assert after.bending_energy < 0.95 * before.bending_energy
+    assert refined.s[-1] == pytest.approx(unrefined.s[-1], rel=0.05)
+    encoding = refined.curve.encoding()
+    dense = encoding.evaluate(refined.control_points, np.linspace(0.0, 1.0, 20001), 0)
+    assert _disc_clearance(winding, dense) >= RADIUS  # the robot's disc, checked densely
