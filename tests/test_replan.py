@@ -11,6 +11,7 @@ from scipy.spatial import cKDTree
 
 from planner_core.geometry.curves import BezierCurve, CompositeCurve, CubicSegments, Curve, Encoding
 from planner_core.geometry.poses import Pose
+from planner_core.maps.curve_check import check_curve
 from planner_core.maps.grid import BUILTIN_MAPS, GridMap
 from planner_core.planning import PlanningError, PlanResult, PlanSettings, plan, replan
 from planner_core.planning.methods import CURVE_METHODS, AttemptContext
@@ -137,18 +138,46 @@ def test_replan_from_a_pose_on_the_path_keeps_the_path(paper_map: GridMap, metho
     )  # the same path from the robot on
 
 
+def _wall_beside(grid: GridMap, result: PlanResult, s: float, length: float) -> GridMap:
+    """A copy of ``grid`` at a tenth of its cells with a thin wall left of ``result``'s
+    curve from arc length ``s`` on for ``length``, overlapping the curve by up to a cell."""
+    fine = 10
+    size = grid.cell_size / fine
+    blocked = np.kron(grid.blocked, np.ones((fine, fine), dtype=bool))
+    beside = (result.s >= s) & (result.s <= s + length)
+    xy = np.stack([result.x[beside], result.y[beside]], axis=-1)
+    left = np.stack([-np.sin(result.heading[beside]), np.cos(result.heading[beside])], axis=-1)
+    for offset in (0.4, 1.0, 1.6):  # cells; the nearest row holds the curve
+        points = xy + offset * size * left
+        rows, cols = (np.floor(points / size).astype(int).T)[::-1]
+        blocked[rows, cols] = True
+    return GridMap(blocked, size)
+
+
 @pytest.mark.parametrize("method", ["bezier", "composite"])
 def test_a_pose_off_the_path_is_repaired_by_the_swarm(paper_map: GridMap, method: str) -> None:
+    """The robot veered by 0.1 rad; for the composite curve, which survives that, a thin
+    wall is also put beside the remaining part where it crosses the curve: the swarm
+    repairs the continuation (a continued curve, not a fresh plan)."""
     start, goal = CASES["I"]
     settings = PlanSettings(seed=1, method=method, **QUICK)  # type: ignore[arg-type]
     previous = plan(paper_map, start, goal, settings)
     on, _ = _pose_on(previous, 10.0)
     assert on.heading is not None
     turned = Pose(on.x, on.y, on.heading + 0.1, on.curvature)  # the robot veered: 0.1 rad
-    result = replan(paper_map, previous, turned, settings)
+    grid = paper_map
+    if method == "composite":
+        kept = replan(paper_map, previous, turned, settings)
+        assert kept.continued and kept.attempts[0].iterations == 0  # survives the veer
+        grid = _wall_beside(paper_map, kept, 100.0, 20.0)
+        encoding = kept.curve.encoding()
+        pieces = encoding.pieces(kept.control_points)
+        assert not check_curve(grid, pieces, encoding.breaks).feasible  # the part left collides
+    result = replan(grid, previous, turned, settings)
     assert result.continued and result.feasible and result.attempts[0].iterations == 20
+    assert len(result.attempts) == 1 and result.grid_path == []  # repaired, not planned afresh
     assert abs(math.remainder(result.heading[0] - turned.heading, math.tau)) < 1e-9  # type: ignore[operator]
-    again = replan(paper_map, previous, turned, settings)
+    again = replan(grid, previous, turned, settings)
     np.testing.assert_array_equal(again.control_points, result.control_points)
 
 
