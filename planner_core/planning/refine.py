@@ -153,8 +153,9 @@ class SmoothnessEnergy:
         self.norm = 1.0 / max(float(np.sum(start * start)), FLOOR)
 
     def evaluate(self, positions: FloatArray) -> tuple[float, FloatArray, FloatArray]:
-        """``E``, its Gauss-Newton matrix and gradient in the particle at ``positions``; keeps
-        what :meth:`step_fraction` needs."""
+        """``E = |r|^2`` at ``positions``, and ``J^T J`` and ``J^T r`` of its residuals ``r``
+        (the Gauss-Newton matrix and gradient of ``E / 2``); keeps what :meth:`safe_step`
+        needs."""
         points = self.encoding.control_points(positions)
         nodes = self.curvature_nodes
         derivatives = nodes.at(points)
@@ -310,7 +311,7 @@ def refine(
         floor = 1e-12 * max(float(diagonal.max()), 1.0)
         damped = normal + np.diag(damping * np.maximum(diagonal, floor))
         step = np.asarray(-np.linalg.solve(damped, gradient), dtype=np.float64)
-        # the Gauss-Newton model's decrease for the full step: converged when it is small
+        # the Gauss-Newton model's decrease of E / 2 for the full step: converged when small
         if -(gradient @ step + 0.5 * step @ normal @ step) <= TOLERANCE * best:
             break
         safe = energy.safe_step(step)
