@@ -13,8 +13,8 @@ def test_paper_map_cells(paper_map: GridMap) -> None:
     assert paper_map.width == paper_map.height == 16
     assert paper_map.cell_size == 10
     assert paper_map.blocked_cells.size == 64
-    assert paper_map.cell_of(75, 5) == 7 and paper_map.is_blocked_cell(7)
-    assert paper_map.cell_of(5, 5) == 0 and not paper_map.is_blocked_cell(0)
+    assert paper_map.cell_of(75, 5) == 7 and 7 in paper_map.blocked_cells
+    assert paper_map.cell_of(5, 5) == 0 and 0 not in paper_map.blocked_cells
     assert paper_map.cell_of(155, 155) == 255
     assert paper_map.cell_of(160, 5) == -1
     cases = BUILTIN_MAPS["paper_fig3"].cases

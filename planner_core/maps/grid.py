@@ -196,10 +196,6 @@ class GridMap:
         row = np.where(inside, fy, 0).astype(np.int64)
         return col, row, inside
 
-    def is_blocked_cell(self, cell: int) -> bool:
-        """True when cell number ``cell`` (Eq. 9) is an obstacle cell."""
-        return bool(self._blocked_flat[cell])
-
     def points_feasible(self, points: ArrayLike) -> NDArray[np.bool_]:
         """Definition 1, vectorised: inside the map and not in a blocked cell. ``(..., 2)``."""
         xy = np.asarray(points, dtype=np.float64)
