@@ -48,7 +48,8 @@ class BackendEvents(Protocol):
     """The manager's side: called on the event loop's thread."""
 
     def started(self, task: Task, worker: str, pid: int | None) -> None:
-        """``task`` runs on ``worker`` (a name for humans; ``pid`` when it is local)."""
+        """``task`` runs on ``worker`` from now (a name for humans; ``pid`` when local): the
+        worker counts the task's time limit from when it started it."""
 
     def progress(self, task: Task, progress: dict[str, Any]) -> None: ...
 

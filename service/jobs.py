@@ -5,8 +5,16 @@
   a benchmark that already runs, in round-robin order. A benchmark thus spreads over every
   worker (its longest cells first, as ``pathplan bench`` starts them, so the workers end
   together), and plans queued meanwhile get a worker after at most one cell per benchmark.
-* Jobs wait in the database too, so a restart re-queues them; a benchmark's finished cells are
-  kept, so after a restart only its unfinished cells run.
+* Jobs wait in the database, not here: with a free worker the manager claims the oldest
+  queued job from the store (:meth:`JobStore.claim`, which on PostgreSQL several replicas
+  share safely), and holds it with a lease it renews every ``lease_renew_s``. A job whose
+  lease expired (its replica died) is re-queued by whichever replica reaps it first, at most
+  ``max_attempts`` starts, then failed. A replica that cannot renew a job's lease in time
+  (lost to another, or the database away too long) stops it without writing anything: a job
+  runs on one replica at a time and only its holder writes its result. Cancellation through
+  another replica reaches the holder with its next progress write or lease renewal.
+* A restart on SQLite re-queues the running jobs; a benchmark's finished cells are kept, so
+  after a restart only its unfinished cells run.
 * A task whose worker died fails its job with the reason; no other task is touched. A job over
   its time limit stops at its next iteration; a task that does not answer within a grace period
   is abandoned (its local worker killed), and the job fails with the time limit as its reason.
@@ -34,8 +42,9 @@ from service.stores.base import TERMINAL, JobRecord, JobStore
 log = logging.getLogger("service.jobs")
 
 KILL_GRACE_S = 5.0
-MAX_RUNS = 3
 FLUSH_EVERY_S = 0.2
+CLAIM_POLL_S = 0.5  # how often an idle replica looks for jobs queued through another
+WAIT_POLL_S = 0.5  # how often a long-poll re-reads a job another replica runs
 LIMIT_MARGIN = 4.0  # the estimate is for an idle machine; ours are shared
 
 
@@ -115,8 +124,9 @@ class JobManager:
         self.metrics = metrics
         self.accepting = False
         self._turns: collections.deque[str] = collections.deque()
-        self._queued: set[str] = set()
         self._jobs: dict[str, _Job] = {}
+        self._unwritten: dict[str, tuple[Any, ...]] = {}  # ends the store did not take yet
+        self._renewed = 0.0
         self._events: dict[str, asyncio.Event] = {}
         self._dirty: set[str] = set()
         self._wake: asyncio.Event | None = None
@@ -127,13 +137,16 @@ class JobManager:
     async def start(self) -> None:
         self._wake = asyncio.Event()
         await self.backend.start(self)
-        for job_id in self.store.requeue_unfinished():
-            self._enqueue(job_id)
+        requeued = self.store.requeue_unfinished()
+        if requeued:
+            log.info("re-queued %d jobs left running", requeued)
+        self._renewed = time.monotonic()
         self.accepting = True
         self._tasks = [
             asyncio.create_task(self._dispatch_forever(), name="dispatcher"),
             asyncio.create_task(self._watchdog_forever(), name="watchdog"),
             asyncio.create_task(self._flush_forever(), name="progress"),
+            asyncio.create_task(self._lease_forever(), name="lease"),
             asyncio.create_task(self._janitor_forever(), name="janitor"),
         ]
         self._wake.set()
@@ -149,9 +162,11 @@ class JobManager:
         for task in self._tasks:
             with contextlib.suppress(asyncio.CancelledError):
                 await task
+        self._write_unwritten()
         for job in self._jobs.values():
             if not job.ended:
-                self.store.requeue(job.id)
+                with contextlib.suppress(Exception):  # else its lease expires: re-queued then
+                    self.store.requeue(job.id)
                 self.metrics.requeued.inc()
         self._jobs.clear()
         await self.backend.stop()
@@ -160,7 +175,8 @@ class JobManager:
 
     @property
     def queue_depth(self) -> int:
-        return len(self._queued)
+        """Jobs queued through any replica."""
+        return self.store.queued_count()
 
     @property
     def running_count(self) -> int:
@@ -192,46 +208,52 @@ class JobManager:
             earlier = self.store.find_idempotent(kind, *idempotency)
             if earlier is not None:
                 return earlier, False
-        if len(self._queued) >= self.settings.max_queued:
+        if self.store.queued_count() >= self.settings.max_queued:
             raise QueueFull
         record, created = self.store.create(kind, spec, idempotency, **map_use)
         if created:
-            self._enqueue(record.id)
             self._notify()
         return record, created
 
     def cancel(self, job_id: str) -> None:
-        """Cancel a queued job now, or ask a running one to stop at its next iteration."""
+        """Cancel a queued job now, or ask a running one to stop at its next iteration (on
+        another replica: that replica reads the request with its next progress or lease)."""
         self.store.request_cancel(job_id)
-        if job_id in self._queued:
-            self._queued.discard(job_id)
-            with contextlib.suppress(ValueError):
-                self._turns.remove(job_id)
-            if self.store.finish(job_id, "cancelled", error="cancelled on request"):
-                self._terminal(job_id)
-            return
         job = self._jobs.get(job_id)
-        if job is None or job.ended:
+        if job is not None:
+            self._cancel_running(job)
+            return
+        # Queued: cancelled now. Running on another replica: not changed here (not ours).
+        ended = job_id not in self._unwritten and self.store.finish(
+            job_id, "cancelled", error="cancelled on request"
+        )
+        if ended:
+            self._terminal(job_id)
+
+    def _cancel_running(self, job: _Job) -> None:
+        if job.ended or job.cancelling:
             return
         job.cancelling = True
         job.pending.clear()
         with contextlib.suppress(ValueError):
-            self._turns.remove(job_id)
+            self._turns.remove(job.id)
         for task in job.running.values():
             self.backend.cancel(task)
         if not job.running:
             self._end(job, "cancelled", error="cancelled on request")
 
     async def wait(self, job_id: str, timeout: float) -> None:
-        """Return when the job is terminal or ``timeout`` seconds have passed."""
-        if timeout <= 0:
-            return
-        event = self._events.setdefault(job_id, asyncio.Event())  # before the check: no race
-        record = self.store.get(job_id, with_result=False)
-        if record is None or record.status in TERMINAL:
-            return
-        with contextlib.suppress(TimeoutError):
-            await asyncio.wait_for(event.wait(), timeout)
+        """Return when the job is terminal or ``timeout`` seconds have passed (a job held
+        here ends with an event; one another replica runs is re-read every WAIT_POLL_S)."""
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + timeout
+        while (left := deadline - loop.time()) > 0:
+            event = self._events.setdefault(job_id, asyncio.Event())  # before the check
+            record = self.store.get(job_id, with_result=False)
+            if record is None or record.status in TERMINAL:
+                return
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(event.wait(), min(left, WAIT_POLL_S))
 
     def healthy(self) -> bool:
         return self.accepting and self.backend.healthy()
@@ -242,8 +264,10 @@ class JobManager:
         job = self._jobs.get(task.job_id)
         if job is None:
             return
+        # The worker counts the task's time limit from now: so does the watchdog.
+        job.deadline = max(job.deadline, time.monotonic() + task.time_limit_s)
         if pid is not None:
-            self.store.set_worker(job.id, pid)
+            self._quietly(self.store.set_worker, job.id, pid)
         if task.cell is not None:
             job.cell_progress.setdefault(task.cell, {})["worker"] = worker
             self._dirty.add(job.id)
@@ -280,9 +304,14 @@ class JobManager:
 
     # -- internals --------------------------------------------------------------------------
 
-    def _enqueue(self, job_id: str) -> None:
-        self._queued.add(job_id)
-        self._turns.append(job_id)
+    @staticmethod
+    def _quietly(write: Any, *args: Any) -> Any:
+        """A store write that may fail while the database is away (logged, None)."""
+        try:
+            return write(*args)
+        except Exception:
+            log.exception("the job store did not answer")
+            return None
 
     def _notify(self) -> None:
         if self._wake is not None:
@@ -304,16 +333,24 @@ class JobManager:
                 log.exception("dispatching failed")
 
     def _dispatch(self) -> None:
-        """Hand tasks over while the backend has room, one job's turn at a time."""
-        while self._turns and self.accepting and self.running_tasks < self.backend.capacity():
+        """Hand tasks over while the backend has room, one job's turn at a time; claim the
+        next queued job when every job here has started (so queued plans take turns with a
+        running benchmark's cells, and a job waits in the store, where any replica takes it,
+        not here)."""
+        while self.accepting and self.running_tasks < self.backend.capacity():
+            if all(j in self._jobs and self._jobs[j].running for j in self._turns):
+                claimed = self.store.claim(1, self.settings.lease_s)
+                for record in claimed:
+                    job = self._activate(record)
+                    if job is not None:
+                        self._turns.append(job.id)
+                if not claimed and not self._turns:
+                    return
+            if not self._turns:
+                continue
             job_id = self._turns.popleft()
             job = self._jobs.get(job_id)
-            if job is None:
-                self._queued.discard(job_id)
-                job = self._activate(job_id)
-                if job is None:
-                    continue
-            if job.ended or not job.pending:
+            if job is None or job.ended or not job.pending:
                 continue
             index = job.pending.popleft()
             if job.pending:
@@ -325,19 +362,18 @@ class JobManager:
             job.running[index] = task
             self.backend.submit(task)
 
-    def _activate(self, job_id: str) -> _Job | None:
-        """Start a queued job: mark it running and lay out its tasks (None if it cannot run)."""
-        record = self.store.get(job_id, with_result=False)
-        if record is None or not self.store.mark_running(job_id):
-            return None
+    def _activate(self, record: JobRecord) -> _Job | None:
+        """Lay out a claimed job's tasks (None if it cannot run)."""
+        job_id = record.id
         now = time.monotonic()
         job = _Job(job_id, record.kind, self.settings.job_timeout_s, now, now, spec=record.spec)
         self._jobs[job_id] = job
         if record.cancel_requested:
             self._end(job, "cancelled", error="cancelled on request")
             return None
-        if record.attempts + 1 > MAX_RUNS:
-            self._end(job, "failed", error=f"started {MAX_RUNS} times without finishing")
+        if record.attempts > self.settings.max_attempts:
+            reason = f"started {record.attempts - 1} times without finishing"
+            self._end(job, "failed", error=reason)
             return None
         if record.kind == "plan":
             job.pending.append(0)
@@ -430,8 +466,32 @@ class JobManager:
         if job.kind == "benchmark" and job.suite is not None and status != "succeeded":
             job.progress = {**job.benchmark_progress(), "running_cells": []}
         progress = json_safe(job.progress) if job.progress else None
-        if self.store.finish(job.id, status, result, error, progress):
-            self._terminal(job.id)
+        self._write_end(job.id, status, result, error, progress)
+        for task in job.running.values():
+            self.backend.cancel(task)
+        self._release(job)
+
+    def _write_end(self, job_id: str, *end: Any) -> None:
+        """Write a job's end, or keep it to write again once the store answers."""
+        try:
+            written = self.store.finish(job_id, *end)
+        except Exception:
+            log.exception("the end of job %s is kept until the job store answers", job_id)
+            self._unwritten[job_id] = end
+            return
+        self._unwritten.pop(job_id, None)
+        if written:
+            self._terminal(job_id)
+
+    def _write_unwritten(self) -> None:
+        for job_id, end in list(self._unwritten.items()):
+            self._write_end(job_id, *end)
+
+    def _drop(self, job: _Job, why: str) -> None:
+        """Stop a job this replica no longer holds, writing nothing (its holder does)."""
+        log.warning("job %s stopped here: %s", job.id, why)
+        job.ended = True
+        job.pending.clear()
         for task in job.running.values():
             self.backend.cancel(task)
         self._release(job)
@@ -469,7 +529,53 @@ class JobManager:
                     continue
                 if job.kind == "benchmark":
                     job.progress = job.benchmark_progress()
-                self.store.set_progress(job_id, json_safe(job.progress))
+                if self._quietly(self.store.set_progress, job_id, json_safe(job.progress)):
+                    self._cancel_running(job)
+
+    async def _lease_forever(self) -> None:
+        """Renew the leases of the jobs held here, read their cancel requests, reap the jobs
+        of replicas that died, and look for jobs queued through other replicas."""
+        next_renewal = 0.0
+        while True:
+            await asyncio.sleep(CLAIM_POLL_S)
+            self._notify()  # the dispatcher claims when it has room
+            if time.monotonic() >= next_renewal:
+                next_renewal = time.monotonic() + self.settings.lease_renew_s
+                try:
+                    self._renew()
+                except Exception:
+                    log.exception("renewing the leases failed")
+                    self._drop_unrenewed()
+
+    def _renew(self) -> None:
+        self._write_unwritten()
+        held = [job.id for job in self._jobs.values() if not job.ended]
+        held += list(self._unwritten)
+        renewed = self.store.renew(held, self.settings.lease_s) if held else {}
+        self._renewed = time.monotonic()
+        for job in list(self._jobs.values()):
+            if job.ended:
+                continue
+            if job.id not in renewed:
+                self._drop(job, "its lease was lost")
+            elif renewed[job.id]:
+                self._cancel_running(job)
+        requeued, failed = self.store.reap_expired(self.settings.max_attempts)
+        for job_id in failed:
+            log.warning("job %s failed: its lease expired too often", job_id)
+        if requeued:
+            log.warning("re-queued %d jobs whose lease expired", len(requeued))
+            self.metrics.requeued.inc(len(requeued))
+
+    def _drop_unrenewed(self) -> None:
+        """With the store away for almost a lease, stop the jobs held here before another
+        replica may take them over."""
+        margin = self.settings.lease_s - 2 * self.settings.lease_renew_s
+        if time.monotonic() - self._renewed < margin:
+            return
+        for job in list(self._jobs.values()):
+            if not job.ended:
+                self._drop(job, "its lease could not be renewed")
 
     async def _janitor_forever(self) -> None:
         while True:

@@ -68,6 +68,7 @@ def serve(connection: Connection, load: GridSource, cache_bytes: int) -> None:
         if message[0] == "stop":
             return
         if message[0] == "run":
+            connection.send(("started",))  # the task's time limit counts from here
             outcome = run_task(message[1], PipeChannel(connection), grids, load)
             try:
                 connection.send(("done", outcome))
@@ -127,8 +128,6 @@ class ProcessBackend:
         worker.task = task
         with contextlib.suppress(OSError):  # it just died: its exit fails the task
             worker.connection.send(("run", task))
-        assert self._events is not None
-        self._events.started(task, f"pid {worker.pid}", worker.pid)
 
     def cancel(self, task: Task) -> None:
         worker = self._holding(task)
@@ -207,7 +206,9 @@ class ProcessBackend:
         task, events = worker.task, self._events
         if task is None or events is None or self._stopping:
             return
-        if message[0] == "progress":
+        if message[0] == "started":
+            events.started(task, f"pid {worker.pid}", worker.pid)
+        elif message[0] == "progress":
             events.progress(task, message[1])
         elif message[0] == "done":
             worker.task = None

@@ -54,4 +54,15 @@ class Settings(BaseSettings):
         description="per process: grids and their derived fields kept in memory, by map id",
     )
     max_body_bytes: int = Field(16 * 1024 * 1024, ge=1024, description="largest request body")
+    lease_s: float = Field(
+        20.0,
+        gt=0,
+        description="a running job's lease: another replica re-queues it once this long unrenewed",
+    )
+    lease_renew_s: float = Field(
+        3.0, gt=0, description="how often a replica renews its jobs' leases and reaps expired ones"
+    )
+    max_attempts: int = Field(
+        3, ge=1, description="times a job is started (its replica died) before it is failed"
+    )
     shutdown_grace_s: float = Field(10.0, ge=0, description="wait for running jobs at shutdown")

@@ -23,6 +23,7 @@ from service.stores.sqlite import SqliteStore
 from tests.postgres import PostgresServer
 
 SPEC = {"version": 2, "kind": "plan", "map": {"builtin": "paper_fig3"}}
+LEASE_S = 30.0
 
 
 def _grid(seed: int, width: int = 12, height: int = 9) -> EncodedGrid:
@@ -32,16 +33,25 @@ def _grid(seed: int, width: int = 12, height: int = 9) -> EncodedGrid:
 
 
 @pytest.fixture(params=["sqlite", "postgres"])
-def store(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[JobStore]:
+def replicas(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[list[JobStore]]:
+    """Two stores on one database, as two replicas (two processes) open it."""
+    opened: list[JobStore] = []
     if request.param == "sqlite":
-        opened: JobStore = SqliteStore(str(tmp_path / "jobs.sqlite3"))
+        opened = [SqliteStore(str(tmp_path / "jobs.sqlite3"), f"r{n}") for n in range(2)]
     else:
         from service.stores.postgres import PostgresStore
 
         server: PostgresServer = request.getfixturevalue("postgres_server")
-        opened = PostgresStore(server.url())
+        url = server.url()
+        opened = [PostgresStore(url, f"r{n}") for n in range(2)]
     yield opened
-    opened.close()
+    for each in opened:
+        each.close()
+
+
+@pytest.fixture
+def store(replicas: list[JobStore]) -> JobStore:
+    return replicas[0]
 
 
 def test_create_get_list_and_counts(store: JobStore) -> None:
@@ -63,9 +73,10 @@ def test_create_get_list_and_counts(store: JobStore) -> None:
 
 def test_run_progress_finish_once(store: JobStore) -> None:
     job, _ = store.create("plan", SPEC)
-    assert store.mark_running(job.id) and not store.mark_running(job.id)
+    [claimed] = store.claim(5, LEASE_S)
+    assert claimed.id == job.id and claimed.status == "running" and store.claim(1, LEASE_S) == []
     store.set_worker(job.id, 4242)
-    store.set_progress(job.id, {"iteration": 3})
+    assert not store.set_progress(job.id, {"iteration": 3})  # no cancel requested
     running = store.get(job.id)
     assert running is not None and running.status == "running" and running.attempts == 1
     assert running.progress == {"iteration": 3} and running.started_at is not None
@@ -97,29 +108,32 @@ def test_idempotency_keys(store: JobStore) -> None:
 
 
 def test_cancel_requeue_and_restart(store: JobStore) -> None:
-    queued, _ = store.create("plan", SPEC)
     running, _ = store.create("plan", SPEC)
     ended, _ = store.create("plan", SPEC)
-    store.mark_running(running.id)
-    store.mark_running(ended.id)
+    assert [r.id for r in store.claim(2, LEASE_S)] == [running.id, ended.id]
+    queued, _ = store.create("plan", SPEC)
+    assert store.queued_count() == 1
     store.finish(ended.id, "failed", error="boom")
     store.request_cancel(queued.id)
     assert store.get(queued.id).cancel_requested  # type: ignore[union-attr]
     store.requeue(running.id)
     back = store.get(running.id)
     assert back is not None and back.status == "queued" and back.attempts == 1
-    store.mark_running(running.id)
+    assert [r.id for r in store.claim(1, LEASE_S)] == [running.id]  # oldest first
     store.set_progress(running.id, {"iteration": 2})
-    assert store.requeue_unfinished() == [queued.id, running.id]
+    # SQLite: one process owns the file, so a restart takes back every running job;
+    # PostgreSQL: another replica's running jobs stay its own until their lease expires.
+    one_process = isinstance(store, SqliteStore)
+    assert store.requeue_unfinished() == (1 if one_process else 0)
     restarted = store.get(running.id)
-    assert restarted is not None and restarted.progress == {} and restarted.started_at is None
+    assert restarted is not None and restarted.status == ("queued" if one_process else "running")
     assert store.get(ended.id).status == "failed"  # type: ignore[union-attr]
     assert store.finish(queued.id, "cancelled", error="cancelled on request")
 
 
 def test_benchmark_cells_kept_until_the_job_ends(store: JobStore) -> None:
     job, _ = store.create("benchmark", {"kind": "benchmark"})
-    store.mark_running(job.id)
+    store.claim(1, LEASE_S)
     store.save_cell(job.id, 0, {"best": 1.0})
     store.save_cell(job.id, 3, {"best": 2.0})
     store.save_cell(job.id, 3, {"best": 0.5})  # a re-run cell replaces its result
@@ -208,3 +222,50 @@ def test_postgres_schema_migrates_once_under_concurrent_starts(
     with psycopg.connect(url) as connection:
         versions = connection.execute("SELECT version FROM schema_version").fetchall()
     assert versions == [(v,) for v in range(1, LATEST + 1)]
+
+
+def test_claims_are_exclusive_and_only_the_holder_writes(replicas: list[JobStore]) -> None:
+    one, other = replicas
+    made = {one.create("plan", {**SPEC, "n": n})[0].id for n in range(12)}
+    taken: list[list[str]] = [[], []]
+
+    def claim_all(index: int) -> None:
+        while claimed := replicas[index].claim(1, LEASE_S):
+            taken[index].extend(r.id for r in claimed)
+
+    threads = [threading.Thread(target=claim_all, args=(i,)) for i in range(2)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    assert sorted(taken[0] + taken[1]) == sorted(made)  # each job taken once
+    mine = one.create("plan", SPEC)[0].id
+    one.claim(1, LEASE_S)
+    theirs = other.create("plan", SPEC)[0].id
+    other.claim(1, LEASE_S)
+    assert one.renew([mine, theirs], LEASE_S) == {mine: False}  # a lease is its holder's
+    assert not one.finish(theirs, "failed", error="not mine")  # nor is the result
+    assert not one.set_progress(theirs, {"iteration": 5})
+    assert other.get(theirs).status == "running"  # type: ignore[union-attr]
+    one.request_cancel(theirs)  # through any replica: the holder reads it
+    assert other.renew([theirs], LEASE_S) == {theirs: True}
+    assert other.set_progress(theirs, {"iteration": 6})  # read with its progress too
+    assert other.finish(theirs, "cancelled", error="cancelled on request")
+
+
+def test_expired_leases_are_requeued_then_failed(replicas: list[JobStore]) -> None:
+    dead, survivor = replicas
+    job, _ = dead.create("plan", SPEC)
+    assert survivor.reap_expired(2) == ([], [])
+    dead.claim(1, 0.05)  # the replica dies: nobody renews
+    time.sleep(0.2)
+    assert survivor.renew([job.id], LEASE_S) == {}  # not the survivor's to renew
+    assert survivor.reap_expired(2) == ([job.id], [])
+    again = survivor.claim(1, 0.05)
+    assert [r.id for r in again] == [job.id] and again[0].attempts == 2
+    time.sleep(0.2)
+    assert dead.reap_expired(2) == ([], [job.id])
+    failed = survivor.get(job.id)
+    assert failed is not None and failed.status == "failed" and failed.finished_at is not None
+    assert failed.error is not None and "(r1) stopped renewing its lease" in failed.error
+    assert "started 2 times" in failed.error and survivor.claim(1, LEASE_S) == []

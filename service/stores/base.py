@@ -13,6 +13,9 @@ from __future__ import annotations
 
 import builtins
 import json
+import os
+import socket
+import uuid
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -20,6 +23,19 @@ from service.grid_codec import EncodedGrid, GridSource
 
 TERMINAL = ("succeeded", "failed", "cancelled")
 UNFINISHED = "('queued', 'running')"
+
+
+def replica_name() -> str:
+    """This process's name among the replicas: host, process id and a random suffix."""
+    return f"{socket.gethostname()}-{os.getpid()}-{uuid.uuid4().hex[:6]}"
+
+
+def lease_lost(owner: str | None, attempts: int) -> str:
+    """The reason of a job failed because its lease expired once too often."""
+    return (
+        f"the replica running it ({owner}) stopped renewing its lease; "
+        f"started {attempts} times without finishing"
+    )
 
 
 class Row(Protocol):
@@ -171,16 +187,35 @@ class JobStore(Protocol):
         """Jobs by ``(kind, status)``."""
         ...
 
-    def requeue_unfinished(self) -> builtins.list[str]:
-        """At start-up: jobs left queued or running become queued again, in their order."""
+    def queued_count(self) -> int:
+        """How many jobs wait to be claimed (by any replica)."""
         ...
 
-    def mark_running(self, job_id: str) -> bool:
-        """Queued to running; False when the job is no longer queued (cancelled meanwhile)."""
+    def requeue_unfinished(self) -> int:
+        """At start-up: running jobs that no live process can hold become queued again; how
+        many. SQLite: every one (one process owns the file). PostgreSQL: none, as another
+        replica's jobs stay its own until their lease expires (:meth:`reap_expired`)."""
+        ...
+
+    def claim(self, count: int, lease_s: float) -> builtins.list[JobRecord]:
+        """Take up to ``count`` queued jobs, oldest first, for this process: running, owned,
+        leased for ``lease_s`` seconds, ``attempts`` counted; without their results. Two
+        replicas never take the same job (PostgreSQL: ``FOR UPDATE SKIP LOCKED``)."""
+        ...
+
+    def renew(self, job_ids: builtins.list[str], lease_s: float) -> dict[str, bool]:
+        """Extend the lease of those jobs this process still holds: each one held, with
+        whether a cancel was requested (through any replica); a job missing is lost."""
+        ...
+
+    def reap_expired(self, max_attempts: int) -> tuple[builtins.list[str], builtins.list[str]]:
+        """Running jobs whose lease expired (their process died): re-queued while they were
+        started fewer than ``max_attempts`` times, else failed with a reason naming the
+        lease. The ids re-queued and the ids failed."""
         ...
 
     def requeue(self, job_id: str) -> None:
-        """Running back to queued (shutdown); finished benchmark cells are kept."""
+        """Running (held by this process) back to queued (shutdown); benchmark cells kept."""
 
     def finish(
         self,
@@ -190,13 +225,16 @@ class JobStore(Protocol):
         error: str | None = None,
         progress: dict[str, Any] | None = None,
     ) -> bool:
-        """Running/queued to a terminal state (with the final progress); False when ended."""
+        """A queued job, or a running one this process holds, to a terminal state (with the
+        final progress); False otherwise (ended, or held by another replica)."""
         ...
 
     def request_cancel(self, job_id: str) -> None: ...
 
-    def set_progress(self, job_id: str, progress: dict[str, Any]) -> None:
-        """A running job's latest progress, as the job manager aggregates it."""
+    def set_progress(self, job_id: str, progress: dict[str, Any]) -> bool:
+        """A running job's latest progress, as the job manager holding it aggregates it;
+        whether a cancel was requested (through any replica)."""
+        ...
 
     def set_worker(self, job_id: str, pid: int | None) -> None:
         """The process id of the worker that last started a task of the job."""

@@ -16,8 +16,6 @@ from __future__ import annotations
 
 import builtins
 import json
-import os
-import socket
 import time
 import uuid
 from collections.abc import Iterator
@@ -39,6 +37,8 @@ from service.stores.base import (
     MapRecord,
     MapStoreFull,
     grid_from_row,
+    lease_lost,
+    replica_name,
 )
 from service.stores.pg_schema import migrate
 
@@ -59,11 +59,6 @@ def _open(url: str) -> Connection:
     connection = psycopg.connect(url, autocommit=True, row_factory=dict_row)
     _configure(connection)
     return connection
-
-
-def replica_name() -> str:
-    """This process's name among the replicas: host, process id and a random suffix."""
-    return f"{socket.gethostname()}-{os.getpid()}-{uuid.uuid4().hex[:6]}"
 
 
 class PostgresGridReader:
@@ -222,32 +217,71 @@ class PostgresStore:
             ).fetchall()
         return {(r["kind"], r["status"]): int(r["n"]) for r in rows}
 
-    def requeue_unfinished(self) -> builtins.list[str]:
+    def queued_count(self) -> int:
+        row = self._one("SELECT count(*) AS n FROM jobs WHERE status = 'queued'")
+        return 0 if row is None else int(row["n"])
+
+    def requeue_unfinished(self) -> int:
         with self._transaction() as db:
+            _purge_maps(db)
+        return 0
+
+    def claim(self, count: int, lease_s: float) -> builtins.list[JobRecord]:
+        with self._pool.connection() as db:
+            rows = db.execute(
+                "WITH picked AS (SELECT id FROM jobs WHERE status = 'queued' ORDER BY seq "
+                "LIMIT %s FOR UPDATE SKIP LOCKED) "
+                "UPDATE jobs SET status = 'running', started_at = %s, attempts = attempts + 1, "
+                "owner = %s, lease_expires_at = now() + make_interval(secs => %s), "
+                "version = version + 1 FROM picked WHERE jobs.id = picked.id RETURNING jobs.*",
+                (count, time.time(), self.replica, lease_s),
+            ).fetchall()
+        rows.sort(key=lambda r: r["seq"])
+        return [JobRecord.from_row(r, with_result=False) for r in rows]
+
+    def renew(self, job_ids: builtins.list[str], lease_s: float) -> dict[str, bool]:
+        with self._pool.connection() as db:
+            rows = db.execute(
+                "UPDATE jobs SET lease_expires_at = now() + make_interval(secs => %s) "
+                "WHERE id = ANY(%s) AND owner = %s AND status = 'running' "
+                "RETURNING id, cancel_requested",
+                (lease_s, job_ids, self.replica),
+            ).fetchall()
+        return {r["id"]: bool(r["cancel_requested"]) for r in rows}
+
+    def reap_expired(self, max_attempts: int) -> tuple[builtins.list[str], builtins.list[str]]:
+        with self._transaction() as db:
+            expired = db.execute(
+                "SELECT id, owner, attempts FROM jobs WHERE status = 'running' "
+                "AND lease_expires_at < now() ORDER BY seq FOR UPDATE SKIP LOCKED"
+            ).fetchall()
+            again = [r["id"] for r in expired if r["attempts"] < max_attempts]
+            failed = [r for r in expired if r["attempts"] >= max_attempts]
             db.execute(
                 "UPDATE jobs SET status = 'queued', progress = '{}', worker_pid = NULL, "
                 "started_at = NULL, owner = NULL, lease_expires_at = NULL, "
-                "version = version + 1 WHERE status IN " + UNFINISHED
+                "version = version + 1 WHERE id = ANY(%s)",
+                (again,),
             )
-            rows = db.execute("SELECT id FROM jobs WHERE status = 'queued' ORDER BY seq").fetchall()
-            _purge_maps(db)
-        return [r["id"] for r in rows]
-
-    def mark_running(self, job_id: str) -> bool:
-        row = self._one(
-            "UPDATE jobs SET status = 'running', started_at = %s, attempts = attempts + 1, "
-            "owner = %s, version = version + 1 WHERE id = %s AND status = 'queued' "
-            "RETURNING id",
-            (time.time(), self.replica, job_id),
-        )
-        return row is not None
+            for row in failed:
+                db.execute(
+                    "UPDATE jobs SET status = 'failed', error = %s, finished_at = %s, "
+                    "owner = NULL, lease_expires_at = NULL, version = version + 1 "
+                    "WHERE id = %s",
+                    (lease_lost(row["owner"], row["attempts"]), time.time(), row["id"]),
+                )
+            ended = [r["id"] for r in failed]
+            db.execute("DELETE FROM cell_results WHERE job_id = ANY(%s)", (ended,))
+            if ended:
+                _purge_maps(db)
+        return again, ended
 
     def requeue(self, job_id: str) -> None:
         self._one(
             "UPDATE jobs SET status = 'queued', worker_pid = NULL, progress = '{}', "
             "owner = NULL, lease_expires_at = NULL, version = version + 1 "
-            "WHERE id = %s AND status = 'running' RETURNING id",
-            (job_id,),
+            "WHERE id = %s AND status = 'running' AND owner = %s RETURNING id",
+            (job_id, self.replica),
         )
 
     def finish(
@@ -262,8 +296,8 @@ class PostgresStore:
             changed = db.execute(
                 "UPDATE jobs SET status = %s, result = %s::jsonb, error = %s, finished_at = %s, "
                 "progress = coalesce(%s::jsonb, progress), owner = NULL, "
-                "lease_expires_at = NULL, version = version + 1 "
-                "WHERE id = %s AND status IN " + UNFINISHED + " RETURNING id",
+                "lease_expires_at = NULL, version = version + 1 WHERE id = %s "
+                "AND (status = 'queued' OR (status = 'running' AND owner = %s)) RETURNING id",
                 (
                     status,
                     None if result is None else json.dumps(result),
@@ -271,21 +305,24 @@ class PostgresStore:
                     time.time(),
                     None if progress is None else json.dumps(progress),
                     job_id,
+                    self.replica,
                 ),
             ).fetchone()
-            db.execute("DELETE FROM cell_results WHERE job_id = %s", (job_id,))
-            _purge_maps(db)
+            if changed is not None:
+                db.execute("DELETE FROM cell_results WHERE job_id = %s", (job_id,))
+                _purge_maps(db)
         return changed is not None
 
     def request_cancel(self, job_id: str) -> None:
         self._one("UPDATE jobs SET cancel_requested = true WHERE id = %s RETURNING id", (job_id,))
 
-    def set_progress(self, job_id: str, progress: dict[str, Any]) -> None:
-        self._one(
+    def set_progress(self, job_id: str, progress: dict[str, Any]) -> bool:
+        row = self._one(
             "UPDATE jobs SET progress = %s::jsonb, version = version + 1 "
-            "WHERE id = %s AND status = 'running' RETURNING id",
-            (json.dumps(progress), job_id),
+            "WHERE id = %s AND status = 'running' AND owner = %s RETURNING cancel_requested",
+            (json.dumps(progress), job_id, self.replica),
         )
+        return row is not None and bool(row["cancel_requested"])
 
     def set_worker(self, job_id: str, pid: int | None) -> None:
         self._one("UPDATE jobs SET worker_pid = %s WHERE id = %s RETURNING id", (pid, job_id))

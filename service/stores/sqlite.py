@@ -26,6 +26,8 @@ from service.stores.base import (
     MapRecord,
     MapStoreFull,
     grid_from_row,
+    lease_lost,
+    replica_name,
 )
 
 SCHEMA = """
@@ -76,7 +78,12 @@ CREATE TABLE IF NOT EXISTS maps (
 );
 """
 # Columns added since the first release of the schema (a database from then is upgraded).
-ADDED_COLUMNS = {"map_id": "TEXT", "version": "INTEGER NOT NULL DEFAULT 0"}
+ADDED_COLUMNS = {
+    "map_id": "TEXT",
+    "version": "INTEGER NOT NULL DEFAULT 0",
+    "owner": "TEXT",
+    "lease_expires_at": "REAL",
+}
 
 
 def connect(path: str) -> sqlite3.Connection:
@@ -101,8 +108,9 @@ def read_grid(connection: sqlite3.Connection, map_id: str) -> EncodedGrid | None
 class SqliteGridReader:
     """A worker process's grid loader: its own connection, opened at the first load."""
 
-    def __init__(self, path: str) -> None:
+    def __init__(self, path: str, replica: str | None = None) -> None:
         self.path = path
+        self.replica = replica or replica_name()
         self._connection: sqlite3.Connection | None = None
 
     def __getstate__(self) -> dict[str, Any]:
@@ -116,8 +124,9 @@ class SqliteGridReader:
 class SqliteStore:
     """Thread-safe access to the database file from the API process (a :class:`JobStore`)."""
 
-    def __init__(self, path: str) -> None:
+    def __init__(self, path: str, replica: str | None = None) -> None:
         self.path = path
+        self.replica = replica or replica_name()
         self._lock = threading.Lock()
         self._db = connect(path)
         self._db.executescript(SCHEMA)
@@ -240,34 +249,94 @@ class SqliteStore:
             ).fetchall()
         return {(r[0], r[1]): int(r[2]) for r in rows}
 
-    def requeue_unfinished(self) -> builtins.list[str]:
-        """At start-up: jobs left queued or running become queued again, in their order."""
-        with self._transaction() as db:
-            db.execute(
-                "UPDATE jobs SET status = 'queued', progress = '{}', worker_pid = NULL, "
-                "started_at = NULL, version = version + 1 WHERE status IN " + UNFINISHED
-            )
-            rows = db.execute("SELECT id FROM jobs WHERE status = 'queued' ORDER BY seq").fetchall()
-            _purge_maps(db)
-        return [r[0] for r in rows]
+    def queued_count(self) -> int:
+        with self._lock:
+            row = self._db.execute("SELECT COUNT(*) FROM jobs WHERE status = 'queued'").fetchone()
+        return int(row[0])
 
-    def mark_running(self, job_id: str) -> bool:
-        """Queued to running; False when the job is no longer queued (cancelled meanwhile)."""
+    def requeue_unfinished(self) -> int:
+        """At start-up: every running job becomes queued again (one process owns the file)."""
         with self._transaction() as db:
             changed = db.execute(
-                "UPDATE jobs SET status = 'running', started_at = ?, attempts = attempts + 1, "
-                "version = version + 1 WHERE id = ? AND status = 'queued'",
-                (time.time(), job_id),
+                "UPDATE jobs SET status = 'queued', progress = '{}', worker_pid = NULL, "
+                "started_at = NULL, owner = NULL, lease_expires_at = NULL, "
+                "version = version + 1 WHERE status = 'running'"
             ).rowcount
-        return bool(changed)
+            _purge_maps(db)
+        return int(changed)
+
+    def claim(self, count: int, lease_s: float) -> builtins.list[JobRecord]:
+        now = time.time()
+        with self._transaction() as db:
+            ids = [
+                r[0]
+                for r in db.execute(
+                    "SELECT id FROM jobs WHERE status = 'queued' ORDER BY seq LIMIT ?", (count,)
+                )
+            ]
+            rows = []
+            for job_id in ids:
+                db.execute(
+                    "UPDATE jobs SET status = 'running', started_at = ?, "
+                    "attempts = attempts + 1, owner = ?, lease_expires_at = ?, "
+                    "version = version + 1 WHERE id = ?",
+                    (now, self.replica, now + lease_s, job_id),
+                )
+                rows.append(db.execute("SELECT * FROM jobs WHERE id = ?", (job_id,)).fetchone())
+        return [JobRecord.from_row(r, with_result=False) for r in rows]
+
+    def renew(self, job_ids: builtins.list[str], lease_s: float) -> dict[str, bool]:
+        held = {}
+        with self._transaction() as db:
+            for job_id in job_ids:
+                row = db.execute(
+                    "UPDATE jobs SET lease_expires_at = ? WHERE id = ? AND owner = ? "
+                    "AND status = 'running' RETURNING cancel_requested",
+                    (time.time() + lease_s, job_id, self.replica),
+                ).fetchone()
+                if row is not None:
+                    held[job_id] = bool(row[0])
+        return held
+
+    def reap_expired(self, max_attempts: int) -> tuple[builtins.list[str], builtins.list[str]]:
+        now = time.time()
+        with self._transaction() as db:
+            expired = db.execute(
+                "SELECT id, owner, attempts FROM jobs WHERE status = 'running' "
+                "AND lease_expires_at < ? ORDER BY seq",
+                (now,),
+            ).fetchall()
+            again, failed = [], []
+            for row in expired:
+                if row["attempts"] < max_attempts:
+                    again.append(row["id"])
+                    db.execute(
+                        "UPDATE jobs SET status = 'queued', progress = '{}', worker_pid = NULL, "
+                        "started_at = NULL, owner = NULL, lease_expires_at = NULL, "
+                        "version = version + 1 WHERE id = ?",
+                        (row["id"],),
+                    )
+                else:
+                    failed.append(row["id"])
+                    db.execute(
+                        "UPDATE jobs SET status = 'failed', error = ?, finished_at = ?, "
+                        "owner = NULL, lease_expires_at = NULL, version = version + 1 "
+                        "WHERE id = ?",
+                        (lease_lost(row["owner"], row["attempts"]), now, row["id"]),
+                    )
+                    db.execute("DELETE FROM cell_results WHERE job_id = ?", (row["id"],))
+            if failed:
+                _purge_maps(db)
+        return again, failed
 
     def requeue(self, job_id: str) -> None:
         """Running back to queued (shutdown); finished benchmark cells are kept."""
         with self._transaction() as db:
             db.execute(
                 "UPDATE jobs SET status = 'queued', worker_pid = NULL, progress = '{}', "
-                "version = version + 1 WHERE id = ? AND status = 'running'",
-                (job_id,),
+                "owner = NULL, lease_expires_at = NULL, version = version + 1 "
+                "WHERE id = ? AND status = 'running' AND owner = ?",
+                (job_id, self.replica),
             )
 
     def finish(
@@ -278,12 +347,13 @@ class SqliteStore:
         error: str | None = None,
         progress: dict[str, Any] | None = None,
     ) -> bool:
-        """Running/queued to a terminal state (with the final progress); False when ended."""
+        """A queued job, or a running one this process holds, to a terminal state."""
         with self._transaction() as db:
             changed = db.execute(
                 "UPDATE jobs SET status = ?, result = ?, error = ?, finished_at = ?, "
-                "progress = COALESCE(?, progress), version = version + 1 "
-                "WHERE id = ? AND status IN " + UNFINISHED,
+                "progress = COALESCE(?, progress), owner = NULL, lease_expires_at = NULL, "
+                "version = version + 1 WHERE id = ? "
+                "AND (status = 'queued' OR (status = 'running' AND owner = ?))",
                 (
                     status,
                     None if result is None else json.dumps(result),
@@ -291,24 +361,27 @@ class SqliteStore:
                     time.time(),
                     None if progress is None else json.dumps(progress),
                     job_id,
+                    self.replica,
                 ),
             ).rowcount
-            db.execute("DELETE FROM cell_results WHERE job_id = ?", (job_id,))
-            _purge_maps(db)
+            if changed:
+                db.execute("DELETE FROM cell_results WHERE job_id = ?", (job_id,))
+                _purge_maps(db)
         return bool(changed)
 
     def request_cancel(self, job_id: str) -> None:
         with self._transaction() as db:
             db.execute("UPDATE jobs SET cancel_requested = 1 WHERE id = ?", (job_id,))
 
-    def set_progress(self, job_id: str, progress: dict[str, Any]) -> None:
-        """A running job's latest progress, as the job manager aggregates it."""
+    def set_progress(self, job_id: str, progress: dict[str, Any]) -> bool:
+        """A running job's latest progress; whether a cancel was requested."""
         with self._transaction() as db:
-            db.execute(
+            row = db.execute(
                 "UPDATE jobs SET progress = ?, version = version + 1 "
-                "WHERE id = ? AND status = 'running'",
-                (json.dumps(progress), job_id),
-            )
+                "WHERE id = ? AND status = 'running' AND owner = ? RETURNING cancel_requested",
+                (json.dumps(progress), job_id, self.replica),
+            ).fetchone()
+        return row is not None and bool(row[0])
 
     def set_worker(self, job_id: str, pid: int | None) -> None:
         """The process id of the worker that last started a task of the job."""
