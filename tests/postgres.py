@@ -101,3 +101,18 @@ class PostgresServer:
         with psycopg.connect(self.admin_url(), autocommit=True) as connection:
             connection.execute(f"CREATE SCHEMA {schema}")
         return f"{self.admin_url()}?options=-csearch_path%3D{schema}"
+
+    def restart(self) -> None:
+        """Crash the server (``-m immediate``: connections cut, no checkpoint) and start it
+        again on the same data and port (pg_ctl reuses the last start's options)."""
+        self._run(
+            str(self.binaries / "pg_ctl"),
+            "-D",
+            str(self.data),
+            "-m",
+            "immediate",
+            "-l",
+            str(self.folder / "server.log"),
+            "-w",
+            "restart",
+        )
