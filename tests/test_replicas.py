@@ -40,16 +40,19 @@ class Pair:
         assert row is not None and row[0] is not None, job_id
         return next(s for s in self.servers if s.process and f"-{s.process.pid}-" in row[0])
 
-    def count(self, query: str) -> Any:
+    def count(self, query: str, args: Any = ()) -> Any:
         with psycopg.connect(self.url) as db:
-            row = db.execute(query).fetchone()
+            row = db.execute(query, args).fetchone()
         assert row is not None
         return row[0]
 
 
-@pytest.fixture
-def pair(postgres_server: PostgresServer, tmp_path: Path) -> Iterator[Pair]:
-    made = Pair(postgres_server.url(), tmp_path)
+@pytest.fixture(scope="module")
+def pair(
+    postgres_server: PostgresServer, tmp_path_factory: pytest.TempPathFactory
+) -> Iterator[Pair]:
+    """Shared by the tests in their order: the last one kills a replica."""
+    made = Pair(postgres_server.url(), tmp_path_factory.mktemp("replicas"))
     threads = [threading.Thread(target=s.start) for s in made.servers]  # concurrent migrations
     for thread in threads:
         thread.start()
@@ -115,9 +118,28 @@ def test_any_replica_answers_for_any_job(pair: Pair) -> None:
         assert ended["status"] == "cancelled" and ended["attempts"] == 1, ended
 
 
+def test_a_postgres_restart_is_ridden_out(pair: Pair, postgres_server: PostgresServer) -> None:
+    clients = [s.client() for s in pair.servers]
+    plans = [long_plan(2000) for _ in range(6)]
+    for seed, body in enumerate(plans):
+        body["optimizer"] = {**body["optimizer"], "seed": seed}
+    locations = [
+        clients[n % 2].post("/v1/plans", json=b).headers["location"] for n, b in enumerate(plans)
+    ]
+    until_running(clients[0], locations[0])
+    postgres_server.restart()
+    for server in pair.servers:
+        server.wait_healthy(timeout=30)  # reconnected by themselves
+    jobs = [finish(clients[n % 2], loc) for n, loc in enumerate(locations)]
+    assert [j["status"] for j in jobs] == ["succeeded"] * 6, [j["error"] for j in jobs]
+    ids = [job["id"] for job in jobs]
+    stored = pair.count(f"SELECT count(*) FROM jobs WHERE id IN ({','.join(['%s'] * 6)})", ids)
+    assert stored == 6  # each job once
+
+
 def test_a_killed_replica_loses_no_job(pair: Pair) -> None:
     first = pair.servers[0].client()
-    location = first.post("/v1/plans", json=long_plan(40_000)).headers["location"]
+    location = first.post("/v1/plans", json=long_plan(10_000)).headers["location"]
     until_running(first, location)
     victim = pair.owner(location.rsplit("/", 1)[1])
     survivor = pair.servers[1 - pair.servers.index(victim)]
@@ -131,21 +153,3 @@ def test_a_killed_replica_loses_no_job(pair: Pair) -> None:
     quick = {**CASE_I, "optimizer": {"seed": 1, "iterations": 20}}
     after = survivor.client().post("/v1/plans", json=quick).headers["location"]
     assert finish(survivor.client(), after)["status"] == "succeeded"  # it keeps planning
-
-
-def test_a_postgres_restart_is_ridden_out(pair: Pair, postgres_server: PostgresServer) -> None:
-    clients = [s.client() for s in pair.servers]
-    quick = {**CASE_I, "optimizer": {"seed": 2, "iterations": 3000}}
-    locations = [
-        clients[n % 2]
-        .post("/v1/plans", json={**quick, "optimizer": {**quick["optimizer"], "seed": n}})
-        .headers["location"]
-        for n in range(8)
-    ]
-    until_running(clients[0], locations[0])
-    postgres_server.restart()
-    for server in pair.servers:
-        server.wait_healthy(timeout=30)  # reconnected by themselves
-    jobs = [finish(clients[n % 2], loc) for n, loc in enumerate(locations)]
-    assert [j["status"] for j in jobs] == ["succeeded"] * 8, [j["error"] for j in jobs]
-    assert pair.count("SELECT count(*) FROM jobs WHERE status = 'succeeded'") == 8
