@@ -1,10 +1,12 @@
-# pathplan: the planning service in one container (one uvicorn process, SQLite job store in /data).
+# pathplan: the planning service in one container (one uvicorn process, SQLite job store in /data;
+# PLANNER_DATABASE_URL=postgresql://... for PostgreSQL and several replicas: deploy/compose.yaml).
 # Build: docker build -t pathplan .      (BASE must be a Debian-like image with python3 >= 3.11)
 ARG BASE=python:3.11-slim
 
 FROM ${BASE} AS build
-# Extras beside "service" ("dask" makes the image usable as a scheduler and worker too).
-ARG EXTRAS=dask
+# Extras beside "service": "dask" makes the image a scheduler and worker too, "postgres" lets
+# replicas share a PostgreSQL job store; one image serves every role of deploy/compose.yaml.
+ARG EXTRAS=dask,postgres
 WORKDIR /src
 RUN python3 -m venv /opt/venv
 COPY pyproject.toml README.md ./
