@@ -40,7 +40,7 @@ services:
 
   scheduler:
     image: pathplan
-    command: ["dask", "scheduler", "--port", "8786", "--no-dashboard"]
+    command: ["dask", "scheduler", "--host", "0.0.0.0", "--port", "8786", "--no-dashboard"]
     restart: unless-stopped
 
   worker:
