@@ -57,7 +57,7 @@ class _Reporter:
             self.cancelled = self.channel.progress(progress)
         return self.cancelled
 
-    def outcome(self, result: dict[str, Any], map_cache: Any = None) -> Outcome:
+    def outcome(self, result: dict[str, Any] | None, map_cache: Any = None) -> Outcome:
         if self.timed_out:
             return Outcome("timed_out", progress=self.latest, map_cache=map_cache)
         if self.cancelled:
@@ -137,6 +137,8 @@ def _run_plan(task: Task, report: _Reporter, grids: WorkerGrids, load: GridSourc
         },
         final=True,
     )
+    if report.timed_out or report.cancelled:  # stopped: no result to build (and wait for)
+        return report.outcome(None, cached)
     return report.outcome(
         PlanResult.from_plan(result, spec.kinematics).model_dump(mode="json"), cached
     )

@@ -7,6 +7,11 @@ interleave across replicas take a transaction-level advisory lock: one per idemp
 an unlisted map is never purged while a job being created refers to it). The pool checks a
 connection before lending it, so the store reconnects by itself after a server restart.
 
+Replicas share the queue: :meth:`PostgresStore.claim` takes queued jobs with ``FOR UPDATE
+SKIP LOCKED`` and leases them to this replica (``owner``, ``lease_expires_at`` in the
+server's time); only the owner renews, writes progress or ends a running job, and any replica
+re-queues (or, past the attempts, fails) a job whose lease expired (:meth:`reap_expired`).
+
 JSON columns are ``jsonb``; they are read back as text, as the SQLite store's are, so both
 build their records the same way (:meth:`JobRecord.from_row`). A local worker process loads
 grids through its own connection (:class:`PostgresGridReader`).
