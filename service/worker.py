@@ -58,7 +58,7 @@ class _Reporter:
             self.cancelled = self.channel.progress(progress)
         return self.cancelled
 
-    def outcome(self, result: dict[str, Any] | JsonText, map_cache: Any = None) -> Outcome:
+    def outcome(self, result: dict[str, Any] | JsonText | None, map_cache: Any = None) -> Outcome:
         if self.timed_out:
             return Outcome("timed_out", progress=self.latest, map_cache=map_cache)
         if self.cancelled:
@@ -138,6 +138,8 @@ def _run_plan(task: Task, report: _Reporter, grids: WorkerGrids, load: GridSourc
         },
         final=True,
     )
+    if report.timed_out or report.cancelled:  # stopped: no result to build (and wait for)
+        return report.outcome(None, cached)
     response = PlanResult.from_plan(result, spec.kinematics)
     return report.outcome(JsonText(response.model_dump_json()), cached)
 

@@ -64,6 +64,10 @@ class GridMap:
     cell_size: float = 1.0
     origin: tuple[float, float] = (0.0, 0.0)
     name: str | None = None
+    source: GridMap | None = field(default=None, repr=False, compare=False)
+    """For a map inflated by a robot radius, the map it was inflated from."""
+    radius: float = 0.0
+    """For a map inflated by a robot radius, that radius (0 for a map as given)."""
     _blocked_flat: NDArray[np.bool_] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -192,10 +196,6 @@ class GridMap:
         row = np.where(inside, fy, 0).astype(np.int64)
         return col, row, inside
 
-    def is_blocked_cell(self, cell: int) -> bool:
-        """True when cell number ``cell`` (Eq. 9) is an obstacle cell."""
-        return bool(self._blocked_flat[cell])
-
     def points_feasible(self, points: ArrayLike) -> NDArray[np.bool_]:
         """Definition 1, vectorised: inside the map and not in a blocked cell. ``(..., 2)``."""
         xy = np.asarray(points, dtype=np.float64)
@@ -235,4 +235,6 @@ class GridMap:
                     max(0, -dy) : height - max(0, dy), max(0, -dx) : width - max(0, dx)
                 ]
                 grown[max(0, dy) : height - max(0, -dy), max(0, dx) : width - max(0, -dx)] |= src
-        return GridMap(grown, self.cell_size, origin=self.origin, name=self.name)
+        return GridMap(
+            grown, self.cell_size, origin=self.origin, name=self.name, source=self, radius=radius
+        )

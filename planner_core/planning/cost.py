@@ -6,6 +6,13 @@ the curve parameter (``"ds"`` selects ``l^3 * max|dkappa/ds|``; ``docs/design.md
 taken at the samples of a :class:`~planner_core.geometry.curves.SampledCurve`, so one cost serves
 every curve encoding.
 
+Beyond Eq. 10, two integral smoothness terms (``docs/design.md``, "The cost's normalisation"):
+``wb * l^2 * integral kappa^2 ds`` (bending energy) and ``wv * l^4 * integral (dkappa/ds)^2 ds``,
+scale-free like the rest. Eq. 10 scores only the two peaks, so everything below them is free;
+these terms score the whole profile. Their weights default per curve method (the composite
+curve's many free points need them; the paper's single curve and the segments keep Eq. 10
+exactly): :meth:`CostWeights.resolved`.
+
 Scale-free (``docs/design.md``, "The cost's normalisation"): ``l`` is the length scale. The
 terms are those of Eq. 10 for the curve measured in units of ``l`` (lengths divided by ``l``,
 curvatures multiplied by it), multiplied back by ``l``: drawing the same map in other units
@@ -26,8 +33,8 @@ sample carrying its trapezoid share ``|P'(t_i)| * w_i``. It does not depend on t
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any, Literal
+from dataclasses import dataclass, replace
+from typing import Any, Literal, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -36,9 +43,16 @@ from planner_core.geometry.curves import SampledCurve
 from planner_core.maps.collision import obstacle_field
 from planner_core.maps.grid import GridMap
 
-__all__ = ["CostBreakdown", "CostWeights", "PathCost"]
-
 FloatArray = NDArray[np.float64]
+
+
+class Obstacles(Protocol):
+    """Which points of the samples are bad (in an obstacle, or off the map)."""
+
+    def bad_xy(self, x: FloatArray, y: FloatArray) -> NDArray[np.bool_]: ...
+
+
+__all__ = ["CostBreakdown", "CostWeights", "PathCost"]
 
 
 PAPER_CELL_SIZE = 10.0
@@ -50,7 +64,9 @@ class CostWeights:
 
     ``length_scale`` is ``l`` of the normalised cost (map units); None means
     ``cell_size / 10``, the paper's cells drawn 10 units wide. 1 is the paper's literal
-    weighting in the map's own units.
+    weighting in the map's own units. ``bending`` (``wb``) and ``curvature_variation``
+    (``wv``) weight the integral smoothness terms; None is the curve method's default (0 for
+    the paper's methods, so J is Eq. 10 exactly).
     """
 
     length: float = 1.0
@@ -58,6 +74,20 @@ class CostWeights:
     curvature_derivative: float = 1000.0
     penalty_ratio: float = 30.0
     length_scale: float | None = None
+    bending: float | None = None
+    curvature_variation: float | None = None
+
+    def resolved(self, bending: float, curvature_variation: float) -> CostWeights:
+        """These weights with the integral terms left unset (None) given their defaults."""
+        return replace(
+            self,
+            bending=bending if self.bending is None else self.bending,
+            curvature_variation=(
+                curvature_variation
+                if self.curvature_variation is None
+                else self.curvature_variation
+            ),
+        )
 
     def scale_for(self, grid: GridMap) -> float:
         """``l`` on ``grid``."""
@@ -70,7 +100,8 @@ class CostWeights:
 class CostBreakdown:
     """Every term of J for a batch of curves (arrays of the batch shape).
 
-    ``total = weighted_length + weighted_curvature + weighted_curvature_derivative + penalty``.
+    ``total = weighted_length + weighted_curvature + weighted_curvature_derivative
+    + weighted_bending + weighted_curvature_variation + penalty``.
     """
 
     total: FloatArray
@@ -80,6 +111,8 @@ class CostBreakdown:
     weighted_length: FloatArray
     weighted_curvature: FloatArray
     weighted_curvature_derivative: FloatArray
+    weighted_bending: FloatArray
+    weighted_curvature_variation: FloatArray
     penalty: FloatArray
     infeasible_samples: NDArray[np.int64]
     infeasible_length: FloatArray
@@ -100,6 +133,8 @@ class PathCost:
         curvature_limit: when set, the arc length where |kappa| exceeds it is penalised
             like the length in obstacles, ``(penalty_ratio - 1) * w1 * L_tight``, so the
             search steers below the limit (search only; the result reports whether it holds).
+        obstacles: which samples are bad (default: the :class:`ObstacleField` of ``grid``
+            and ``clearance``; the result's cost uses the robot's disc on the map as given).
     """
 
     def __init__(
@@ -111,6 +146,7 @@ class PathCost:
         curvature_derivative: Literal["dt", "ds"] = "dt",
         dtype: type[np.floating[Any]] = np.float64,
         curvature_limit: float | None = None,
+        obstacles: Obstacles | None = None,
     ) -> None:
         if curvature_derivative not in ("dt", "ds"):
             raise ValueError(
@@ -122,9 +158,11 @@ class PathCost:
         self.count = int(curve.matrix.shape[1])
         self.weights = weights or CostWeights()
         self.length_scale = self.weights.scale_for(grid)
+        self._bending = float(self.weights.bending or 0.0)
+        self._variation = float(self.weights.curvature_variation or 0.0)
         self.curvature_derivative = curvature_derivative
         self.curvature_limit = curvature_limit
-        self.field = obstacle_field(grid, float(clearance))
+        self.field = obstacle_field(grid, float(clearance)) if obstacles is None else obstacles
         self.dtype = np.dtype(dtype)
         self._matrix = curve.matrix.astype(self.dtype)
         self._trapezoid = curve.weights.astype(self.dtype)
@@ -185,6 +223,7 @@ class PathCost:
             np.abs(cross, out=scratch)
             scratch /= power
             max_kappa = scratch.max(axis=0)  # Eq. 5
+            bending = self._trapezoid @ (scratch * scratch * speed) if self._bending else None
             tight_length = None
             if self.curvature_limit is not None:
                 tight = scratch > self.curvature_limit
@@ -204,6 +243,14 @@ class PathCost:
             if self.curvature_derivative == "ds":
                 power *= speed
             numerator /= power
+            variation = None
+            if self._variation:  # (dkappa/ds)^2 |P'|: dkappa/dt^2 / |P'| or dkappa/ds^2 |P'|
+                np.multiply(numerator, numerator, out=scratch)
+                if self.curvature_derivative == "ds":
+                    scratch *= speed
+                else:
+                    scratch /= speed
+                variation = self._trapezoid @ scratch
         np.abs(numerator, out=numerator)
         max_dkappa = numerator.max(axis=0)
         length = self._trapezoid @ speed
@@ -217,8 +264,15 @@ class PathCost:
         weighted_curvature = w.curvature * scale**2 * max_kappa
         dkappa_scale = scale**3 if self.curvature_derivative == "ds" else scale**2
         weighted_dkappa = w.curvature_derivative * dkappa_scale * max_dkappa
+        weighted_bending = np.zeros_like(length)
+        if bending is not None:
+            weighted_bending = self._bending * scale**2 * bending
+        weighted_variation = np.zeros_like(length)
+        if variation is not None:
+            weighted_variation = self._variation * scale**4 * variation
         penalty = (w.penalty_ratio - 1.0) * w.length * bad_length
         total = weighted_length + weighted_curvature + weighted_dkappa + penalty
+        total = total + weighted_bending + weighted_variation
         if tight_length is not None:
             total = total + (w.penalty_ratio - 1.0) * w.length * tight_length
         total = np.where(np.isnan(total), np.inf, total)
@@ -234,6 +288,8 @@ class PathCost:
             weighted_length=shaped(weighted_length),
             weighted_curvature=shaped(weighted_curvature),
             weighted_curvature_derivative=shaped(weighted_dkappa),
+            weighted_bending=shaped(weighted_bending),
+            weighted_curvature_variation=shaped(weighted_variation),
             penalty=shaped(penalty),
             infeasible_samples=shaped(bad.sum(axis=0)),
             infeasible_length=shaped(bad_length),
