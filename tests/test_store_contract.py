@@ -99,7 +99,7 @@ def test_a_result_written_as_json_text_reads_back_as_the_same_value(store: JobSt
     """A worker's result arrives as JSON text (JsonText): stored without re-encoding, read
     back as text a GET splices in, and as the value it encodes."""
     job, _ = store.create("plan", SPEC)
-    store.mark_running(job.id)
+    assert [claimed.id for claimed in store.claim(1, LEASE_S)] == [job.id]
     text = '{"status":"succeeded","path":{"x":[0.1,2.5e-07,3.0]},"min_clearance":null}'
     assert store.finish(job.id, "succeeded", JsonText(text))
     done = store.get(job.id)
