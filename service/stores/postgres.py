@@ -32,7 +32,9 @@ from psycopg.rows import DictRow, dict_row
 from psycopg.types.string import TextLoader
 from psycopg_pool import ConnectionPool
 
+from service import json_text
 from service.grid_codec import EncodedGrid, GridSource
+from service.json_text import JsonText
 from service.stores.base import (
     MAP_COLUMNS,
     UNFINISHED,
@@ -293,7 +295,7 @@ class PostgresStore:
         self,
         job_id: str,
         status: str,
-        result: dict[str, Any] | None = None,
+        result: dict[str, Any] | JsonText | None = None,
         error: str | None = None,
         progress: dict[str, Any] | None = None,
     ) -> bool:
@@ -305,7 +307,7 @@ class PostgresStore:
                 "AND (status = 'queued' OR (status = 'running' AND owner = %s)) RETURNING id",
                 (
                     status,
-                    None if result is None else json.dumps(result),
+                    None if result is None else json_text.dumps(result),
                     error,
                     time.time(),
                     None if progress is None else json.dumps(progress),
