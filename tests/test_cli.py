@@ -18,7 +18,7 @@ import pytest
 
 from planner_core.cli import collision_spans, main
 from planner_core.contract import PlanRequest, PlanResult, prepare_plan
-from planner_core.maps.formats import read_map_server
+from planner_core.maps import read_map_server
 from planner_core.planning import plan
 
 DATA = Path(__file__).parent / "data"

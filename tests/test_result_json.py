@@ -8,7 +8,7 @@ from dataclasses import asdict, replace
 import numpy as np
 
 from planner_core.contract import PlanResult, json_safe
-from planner_core.maps.grid import BUILTIN_MAPS
+from planner_core.maps import BUILTIN_MAPS
 from planner_core.optimize.suite import QUICK_PRESET, run_suite
 from planner_core.planning import PlanSettings, plan
 from service.models import Suite
