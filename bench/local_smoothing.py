@@ -17,13 +17,16 @@ a returned curve is measured, not assumed.
 L-BFGS sometimes ends at a curve with a cusp (the barrier and the energy pull an inner control
 point past its neighbours) or one that grazes an obstacle between its quadrature nodes, so a
 smoothed curve is only a comparison when it passes ``tools/check_path.py`` at the robot radius
-and has no cusp (:func:`verdict`); the others are counted apart, never compared against.
+and has no cusp (:func:`verdict`). :func:`smooth_checked` tries the barrier 10, then 100 and
+1000 (the barrier is soft, so a curve can end inside the radius); curves no barrier makes
+acceptable are counted apart, never compared against.
 """
 
 from __future__ import annotations
 
 import functools
 import importlib.util
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
@@ -94,8 +97,9 @@ def smooth(
     radius: float,
     cell: float,
     iterations: int = 500,
+    barrier: float = 10.0,
 ) -> Smoothed:
-    """The comparator's local smoothing (module docstring)."""
+    """The comparator's local smoothing (module docstring; ``barrier`` is its 10)."""
     points = np.asarray(control_points, dtype=float)
     spans = np.unique(knots)
     left, right = spans[:-1], spans[1:]
@@ -128,14 +132,16 @@ def smooth(
         dist, grad = distance(p)
         gap = np.maximum(1.0 - (dist - radius) / cell, 0.0)
         value = (
-            energy / energy0 + 0.01 * (quad @ v) / length0 + 10.0 / length0 * (quad @ (gap**2 * v))
+            energy / energy0
+            + 0.01 * (quad @ v) / length0
+            + barrier / length0 * (quad @ (gap**2 * v))
         )
         # gradients w.r.t. a, b, p (per sample)
-        dv = quad * (-5 * x**2 / v**6 / energy0 + 0.01 / length0 + 10.0 / length0 * gap**2)
+        dv = quad * (-5 * x**2 / v**6 / energy0 + 0.01 / length0 + barrier / length0 * gap**2)
         dx = quad * 2 * x / v**5 / energy0
         ga = dv[:, None] * a / v[:, None] + dx[:, None] * np.stack([b[:, 1], -b[:, 0]], -1)
         gb = dx[:, None] * np.stack([-a[:, 1], a[:, 0]], -1)
-        gp = (quad * 10.0 / length0 * v * 2 * gap * (-1.0 / cell))[:, None] * grad
+        gp = (quad * barrier / length0 * v * 2 * gap * (-1.0 / cell))[:, None] * grad
         g = basis[0].T @ gp + basis[1].T @ ga + basis[2].T @ gb
         return float(value), g[free].reshape(-1)
 
@@ -209,3 +215,28 @@ def verdict(smoothed: Smoothed, yaml: Path, radius: float, samples: int) -> tupl
         "path": {"x": prof["x"].tolist(), "y": prof["y"].tolist()},
     }
     return ("ok" if check_result(yaml, body, radius)["ok"] else "check failed"), prof
+
+
+BARRIERS = (10.0, 100.0, 1000.0)
+
+
+def smooth_checked(
+    control_points: np.ndarray,
+    knots: np.ndarray,
+    degree: int,
+    distance: RawDistance,
+    radius: float,
+    yaml: Path,
+    samples: int,
+) -> tuple[str, dict[str, np.ndarray], float]:
+    """The first of the ``BARRIERS`` whose smoothing :func:`verdict` accepts: ``"ok"``, its
+    profile and barrier; else the last rejection's reason."""
+    status, prof = "check failed", {}
+    for barrier in BARRIERS:
+        found = smooth(
+            control_points, knots, degree, distance, radius, distance.cell, barrier=barrier
+        )
+        status, prof = verdict(found, yaml, radius, samples)
+        if status == "ok":
+            return status, prof, barrier
+    return status, prof, math.nan
