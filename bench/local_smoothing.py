@@ -166,15 +166,17 @@ def profile(smoothed: Smoothed, samples: int) -> dict[str, np.ndarray]:
     p, a, b, c = (spline(t, nu=k) for k in range(4))
     v = np.hypot(a[:, 0], a[:, 1])
     cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
-    kappa = cross / v**3
-    dk_dt = ((a[:, 0] * c[:, 1] - a[:, 1] * c[:, 0]) * v**2 - 3 * (a * b).sum(1) * cross) / v**5
+    with np.errstate(divide="ignore", invalid="ignore"):  # a cusp's zero speed: has_cusp
+        kappa = cross / v**3
+        dk_dt = (a[:, 0] * c[:, 1] - a[:, 1] * c[:, 0]) * v**2 - 3 * (a * b).sum(1) * cross
+        dk_dt /= v**5
     s = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))])
     return {
         "x": p[:, 0],
         "y": p[:, 1],
         "s": s,
         "curvature": kappa,
-        "dkds": dk_dt / v,
+        "dkds": np.divide(dk_dt, v, out=np.full_like(v, np.nan), where=v > 0),
         "speed": v,
         "tangent": a,
     }

@@ -86,7 +86,8 @@ README_CASE = ((-1.6, -0.55), (1.6, 0.55))
 
 
 class RefineTimer:
-    """Wraps the planner's ``refine`` to add up the time a plan spends in it."""
+    """Wraps the planner's ``refine`` to add up the time a plan spends in it (installed by
+    :func:`main` only, so importing this module changes nothing)."""
 
     def __init__(self) -> None:
         self.inner = planner_search.refine
@@ -101,7 +102,6 @@ class RefineTimer:
 
 
 TIMER = RefineTimer()
-planner_search.refine = TIMER  # type: ignore[assignment]
 
 
 def write_map(blocked: np.ndarray, folder: Path, name: str) -> Path:
@@ -430,6 +430,7 @@ def main() -> None:
     parser.add_argument("--json", default="", help="write every row here")
     parser.add_argument("--figure", default="", help="draw curvature profiles here")
     args = parser.parse_args()
+    planner_search.refine = TIMER  # type: ignore[assignment]  # the plans' refinement timed
     print(f"load average at start: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     folder = Path(tempfile.mkdtemp(prefix="smoothness-"))
     pairs = draw_pairs(args, folder)

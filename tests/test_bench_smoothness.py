@@ -1,0 +1,71 @@
+"""The smoothness bench's own measures: the comparator's Bezier pieces, its cusp test, and
+Nav2's smoother-benchmark figures on paths whose answers are known."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+
+from bench.local_smoothing import Smoothed, has_cusp, profile
+from bench.smoothness import nav2_costmap, nav2_figures
+from planner_core.maps import GridMap
+
+
+def _bernstein(points: np.ndarray, t: np.ndarray) -> np.ndarray:
+    degree = len(points) - 1
+    basis = np.stack(
+        [math.comb(degree, i) * t**i * (1 - t) ** (degree - i) for i in range(degree + 1)], -1
+    )
+    return basis @ points
+
+
+def test_the_pieces_are_the_spline() -> None:
+    knots = np.r_[np.zeros(6), 0.3, 0.65, np.ones(6)]
+    points = np.random.default_rng(3).normal(size=(8, 2))
+    smoothed = Smoothed(points, knots, 5, 0)
+    pieces = smoothed.pieces()
+    assert pieces.shape == (3, 6, 2)
+    breaks = np.unique(knots)
+    t = np.linspace(0.0, 1.0, 7)
+    for piece, (left, right) in zip(pieces, itertools.pairwise(breaks), strict=True):
+        expected = smoothed.spline()(left + t * (right - left))
+        np.testing.assert_allclose(_bernstein(piece, t), expected, atol=1e-12)
+
+
+def test_a_cusp_is_found_and_a_smooth_curve_passes() -> None:
+    knots = np.r_[np.zeros(4), np.ones(4)]
+    smooth = Smoothed(np.array([[0.0, 0.0], [1.0, 1.0], [2.0, 1.0], [3.0, 0.0]]), knots, 3, 0)
+    assert not has_cusp(profile(smooth, 2001))
+    # a cubic whose middle control points cross over: it stops and turns back twice
+    cusp = Smoothed(np.array([[0.0, 0.0], [3.0, 1.0], [0.0, 1.0], [3.0, 0.0]]), knots, 3, 0)
+    assert has_cusp(profile(cusp, 2001))
+
+
+def test_nav2_figures_of_a_circle_and_a_line() -> None:
+    grid = GridMap(np.zeros((200, 200), dtype=bool), 0.05, origin=(-5.0, -5.0))
+    costmap = nav2_costmap(grid)
+    # poses 5 cm apart on a circle of 0.5 m (on a wider one Nav2's test |d1 x d2| < 1e-4
+    # calls every triple straight)
+    angles = np.arange(0.0, math.pi, 0.1)
+    circle = np.stack([0.5 * np.cos(angles), 0.5 * np.sin(angles)], -1)
+    figures = nav2_figures(circle, costmap, grid)
+    assert math.isclose(figures["nav2_turning_radius"], 0.5, rel_tol=1e-9)
+    step = 2 * 0.5 * math.sin(0.05)  # chord between neighbouring poses
+    bend = 2 * step * math.sin(0.05)  # |p[i+1] - 2 p[i] + p[i-1]| on the circle
+    assert math.isclose(figures["nav2_smoothness"], 100 * bend * (len(circle) - 2), rel_tol=1e-9)
+    assert figures["nav2_average_cost"] == 0.0  # no obstacle anywhere
+    line = np.stack([np.linspace(-1, 1, 41), np.zeros(41)], -1)
+    straight = nav2_figures(line, costmap, grid)
+    assert math.isnan(straight["nav2_turning_radius"]) and straight["nav2_smoothness"] < 1e-9
+
+
+def test_the_costmap_follows_nav2s_inflation_law() -> None:
+    blocked = np.zeros((40, 40), dtype=bool)
+    blocked[:, :5] = True
+    grid = GridMap(blocked, 0.05)
+    costmap = nav2_costmap(grid)
+    assert costmap[0, 4] == 254.0 and costmap[0, 8] == 253.0  # 0.20 m: inscribed
+    assert math.isclose(costmap[0, 9], 252.0 * math.exp(-3.0 * (0.25 - 0.22)))
+    assert costmap[0, 15] > 0.0 and costmap[0, 16] == 0.0  # beyond 0.55 m: not inflated
