@@ -37,7 +37,7 @@ from scipy.interpolate import BPoly, BSpline, PPoly
 from scipy.optimize import minimize
 
 CHECKER = Path(__file__).resolve().parents[1] / "tools" / "check_path.py"
-CUSP_SPEED = 1e-3  # a sample slower than this fraction of the median speed is a cusp
+CUSP_SPEED = 0.05  # a sample slower than this fraction of the median speed: a (near) cusp
 
 NODES, WEIGHTS = np.polynomial.legendre.leggauss(6)
 
@@ -183,8 +183,11 @@ def profile(smoothed: Smoothed, samples: int) -> dict[str, np.ndarray]:
 
 
 def has_cusp(prof: dict[str, np.ndarray]) -> bool:
-    """A point where the curve stops and turns back: its tangent reverses between two
-    neighbouring samples, or its speed drops below ``CUSP_SPEED`` of the median."""
+    """A point where the curve (nearly) stops: its tangent reverses between two neighbouring
+    samples, or its speed drops below ``CUSP_SPEED`` of the median. L-BFGS ends at such
+    near-cusps (speed 1.5 % of the median on a tb3_sandbox pair) where the curvature kinks,
+    ``|d kappa / ds|`` a thousand times the planner's; the check's zero-speed test misses
+    them."""
     a = prof["tangent"]
     reverses = bool(((a[1:] * a[:-1]).sum(axis=1) < 0).any())
     return reverses or bool(prof["speed"].min() < CUSP_SPEED * np.median(prof["speed"]))
