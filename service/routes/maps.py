@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import functools
-from typing import Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 from fastapi import APIRouter, Depends, Path, Query, Request, Response
 from fastapi.concurrency import run_in_threadpool
@@ -267,9 +267,12 @@ async def create_map(
     return stored_info(record)
 
 
+if TYPE_CHECKING:
+    BuiltinMapName = str  # the checker sees a string; FastAPI sees the names it may be
+else:
+    BuiltinMapName = Literal[tuple(BUILTIN_MAPS)]
 BuiltinName = Annotated[
-    Literal[tuple(BUILTIN_MAPS)],  # type: ignore[valid-type]
-    Path(description="a built-in map's name (GET /v1/maps lists them)"),
+    BuiltinMapName, Path(description="a built-in map's name (GET /v1/maps lists them)")
 ]
 
 
