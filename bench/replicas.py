@@ -229,6 +229,7 @@ class Scenario:
             "PLANNER_LEASE_RENEW_S": str(args.renew),
         }
         self.replicas = [LiveServer(self.tmp / f"unused-{n}.sqlite3", **env) for n in range(2)]
+        self.began_at = 0.0  # epoch seconds, when the clients started
         self.killed_at = 0.0  # epoch seconds, comparable with the jobs' finished_at
         self.orphans: list[str] = []
         self.dead: str | None = None
@@ -273,6 +274,7 @@ class Scenario:
             [r.base_url for r in self.replicas], self.args.clients, self.args.iterations, self.fault
         )
         striker = threading.Thread(target=self.strike, args=(self.args.seconds / 2,))
+        self.began_at = time.time()
         striker.start()
         wall = clients.run(self.args.seconds)
         striker.join()
@@ -312,6 +314,12 @@ class Scenario:
             audit_verdict(by_job.get(j, []), self.dead, self.killed_at)
             for j in load.accepted.values()
         )
+        # Plans ended per second before the fault, and from it to the load's end.
+        ended_at = sorted(finished.values())
+        fault_at = self.killed_at or self.began_at + self.args.seconds / 2
+        before = sum(1 for t in ended_at if t < fault_at) / (fault_at - self.began_at)
+        after = sum(1 for t in ended_at if fault_at <= t < self.began_at + wall)
+        after /= self.began_at + wall - fault_at
         orphan_end = [finished[j] - self.killed_at for j in self.orphans if j in finished]
         ordered = sorted(load.latencies)
         return {
@@ -326,6 +334,7 @@ class Scenario:
             "verdicts": dict(verdicts),
             "client_ends": dict(load.ended),
             "completed_per_s": len(ordered) / wall,
+            "completed_per_s_before_after_fault": [before, after],
             "p50_s": statistics.median(ordered),
             "p95_s": ordered[max(0, int(0.95 * len(ordered)) - 1)],
             "orphans": len(self.orphans),
