@@ -16,7 +16,9 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
 
+from service import json_text
 from service.grid_codec import EncodedGrid, GridSource
+from service.json_text import JsonText
 from service.stores.base import (
     MAP_COLUMNS,
     UNFINISHED,
@@ -343,7 +345,7 @@ class SqliteStore:
         self,
         job_id: str,
         status: str,
-        result: dict[str, Any] | None = None,
+        result: dict[str, Any] | JsonText | None = None,
         error: str | None = None,
         progress: dict[str, Any] | None = None,
     ) -> bool:
@@ -356,7 +358,7 @@ class SqliteStore:
                 "AND (status = 'queued' OR (status = 'running' AND owner = ?))",
                 (
                     status,
-                    None if result is None else json.dumps(result),
+                    None if result is None else json_text.dumps(result),
                     error,
                     time.time(),
                     None if progress is None else json.dumps(progress),
