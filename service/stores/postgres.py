@@ -63,7 +63,7 @@ def _configure(connection: Connection) -> None:
 
 
 def _open(url: str) -> Connection:
-    connection = psycopg.connect(url, autocommit=True, row_factory=dict_row)
+    connection = psycopg.connect(url, autocommit=True, row_factory=dict_row, client_encoding="UTF8")
     _configure(connection)
     return connection
 
@@ -107,7 +107,9 @@ class PostgresStore:
             url,
             min_size=1,
             max_size=max_connections,
-            kwargs={"autocommit": True, "row_factory": dict_row},
+            # text as UTF-8 whatever the database's encoding (a SQL_ASCII database would
+            # otherwise hand text columns back as bytes)
+            kwargs={"autocommit": True, "row_factory": dict_row, "client_encoding": "UTF8"},
             configure=_configure,
             check=ConnectionPool.check_connection,
             open=False,
