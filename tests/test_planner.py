@@ -5,17 +5,19 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from planner_core.geometry.bezier import evaluate
 from planner_core.geometry.kinematics import wheel_profile
 from planner_core.maps import BUILTIN_MAPS, GridMap
 from planner_core.maps.clearance import point_clearances
-from planner_core.planning import NoPathError, PlanningError, PlanSettings, plan
+from planner_core.planning import NoPathError, PlanningError, PlanResult, PlanSettings, plan
 
 CASES = BUILTIN_MAPS["paper_fig3"].cases
 
 
-def _dense_points_ok(grid: GridMap, control_points: np.ndarray) -> bool:
-    return bool(grid.points_feasible(evaluate(control_points, np.linspace(0, 1, 100001))).all())
+def _dense_points_ok(grid: GridMap, result: PlanResult) -> bool:
+    """The returned curve (of its own method) at 100001 parameters, all in free cells."""
+    curve = result.curve.encoding()
+    dense = curve.evaluate(result.control_points, np.linspace(0, 1, 100001), 0)
+    return bool(grid.points_feasible(dense).all())
 
 
 @pytest.mark.parametrize("case", ["I", "II"])
@@ -29,13 +31,15 @@ def test_paper_cases_are_feasible_with_fixed_endpoints(
     np.testing.assert_array_equal(result.control_points[0], start)
     np.testing.assert_array_equal(result.control_points[-1], goal)
     assert (result.x[0], result.y[0]) == start and result.x[-1] == pytest.approx(goal[0])
-    assert _dense_points_ok(paper_map, result.control_points)
+    assert _dense_points_ok(paper_map, result)
     assert result.min_clearance > 0 and not result.violations
     assert result.seed == seed and result.algorithm == "improved_pso"
     assert result.cost["total"] == pytest.approx(
         result.cost["weighted_length"]
         + result.cost["weighted_curvature"]
         + result.cost["weighted_curvature_derivative"]
+        + result.cost["weighted_bending"]
+        + result.cost["weighted_curvature_variation"]
         + result.cost["penalty"]
     )
     assert result.max_curvature == pytest.approx(np.abs(result.curvature).max())
@@ -66,10 +70,10 @@ def test_verdict_agrees_with_dense_rechecking_in_paper_mode(paper_map: GridMap) 
     start, goal = CASES["I"]
     for seed in range(1, 6):
         result = plan(paper_map, start, goal, PlanSettings.paper(seed=seed))
-        if _dense_points_ok(paper_map, result.control_points) is False:
+        if _dense_points_ok(paper_map, result) is False:
             assert not result.feasible and result.status == "infeasible"
         if result.feasible:
-            assert _dense_points_ok(paper_map, result.control_points)
+            assert _dense_points_ok(paper_map, result)
 
 
 def _serpentine() -> GridMap:
@@ -316,4 +320,4 @@ def test_paper_cases_feasible_for_seeds_1_to_20(paper_map: GridMap, case: str) -
     }
     assert [s for s, r in verdicts.items() if not r.feasible] == []
     for result in verdicts.values():
-        assert _dense_points_ok(paper_map, result.control_points)
+        assert _dense_points_ok(paper_map, result)

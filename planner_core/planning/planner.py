@@ -188,7 +188,8 @@ def _plan(
     found, narrow = _find_route(grid, planning_grid, start_xy, goal_xy, settings)
     context = _context(planning_grid, start_xy, goal_xy, found, settings)
     context.notes.extend(notes)
-    schedule = METHODS[settings.method].schedule(settings, found)
+    policy = METHODS[settings.method]
+    schedule = policy.schedule(settings, found)
     if narrow is not None:
         context.notes.append(narrow)
         schedule = [(schedule[-1][0], 1)]
@@ -216,7 +217,10 @@ def _plan(
             reports.append(
                 _report(outcome, settings.weights.penalty_ratio * settings.penalty_growth**attempt)
             )
-            rank = (outcome.rank, float(result.fun))
+            # an acceptable curve the policy does not settle for is kept like a seeded one,
+            # in case none does better (auto: a single curve that wiggles)
+            settled = outcome.rank > 0 or policy.settles(method, outcome, context)
+            rank = (outcome.rank if settled else 1, float(result.fun))
             if best is None or rank < best[0]:
                 best = (rank, outcome)
             previous = outcome

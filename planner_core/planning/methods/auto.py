@@ -3,8 +3,12 @@ follow it, the composite curve otherwise or when the single curve stays infeasib
 
 from __future__ import annotations
 
+import numpy as np
+
+from planner_core.geometry.smoothness import sign_changes, turn_signs
 from planner_core.maps.route import Route
-from planner_core.planning.methods.base import CurveMethod
+from planner_core.planning.methods.base import AttemptContext, CurveMethod
+from planner_core.planning.search import Attempt
 from planner_core.planning.settings import PlanSettings
 
 __all__ = ["AutoMethod"]
@@ -14,8 +18,9 @@ AUTO_BEZIER_ATTEMPTS = 2
 
 class AutoMethod:
     """Tries ``single`` first (at most ``AUTO_BEZIER_ATTEMPTS`` attempts) when the taut route
-    turns no more often than the curve has control points, and ``composite`` otherwise or
-    when the single curve stays infeasible; the result's ``method`` says which was used."""
+    turns no more often than the curve has control points, and ``composite`` otherwise, when
+    the single curve stays infeasible, or when it wiggles (:meth:`settles`); the result's
+    ``method`` says which was used."""
 
     name = "auto"
     follows_route = True
@@ -44,3 +49,14 @@ class AutoMethod:
 
     def control_point_count(self, settings: PlanSettings) -> int | None:
         return self.single.control_point_count(settings)
+
+    def settles(self, method: CurveMethod, attempt: Attempt, context: AttemptContext) -> bool:
+        """A single curve that changes its turning direction more often than the route it
+        follows does (a wiggle one curve of few control points cannot take out) is not the
+        plan's while the composite curve may do better."""
+        if method is not self.single or context.route is None:
+            return True
+        legs = np.diff(context.route.polyline, axis=0)
+        needed = turn_signs(np.arctan2(legs[:, 1], legs[:, 0]))
+        profile = attempt.verdict.profile
+        return sign_changes(profile.s, profile.curvature) <= needed

@@ -114,6 +114,11 @@ class PlanMethod(Protocol):
         """The single curve's control points the request asks for, None where it has none."""
         ...
 
+    def settles(self, method: CurveMethod, attempt: Attempt, context: AttemptContext) -> bool:
+        """Whether an acceptable ``attempt`` of ``method`` ends the plan (else the schedule's
+        next method is tried, and this curve kept in case none does better)."""
+        ...
+
 
 class CurveMethod(ABC):
     """One curve family's attempts: its encodings, seeds, polish and continuation."""
@@ -144,6 +149,10 @@ class CurveMethod(ABC):
 
     def control_point_count(self, settings: PlanSettings) -> int | None:
         return None
+
+    def settles(self, method: CurveMethod, attempt: Attempt, context: AttemptContext) -> bool:
+        """An acceptable curve is the plan's."""
+        return True
 
     def algorithm(self, settings: PlanSettings) -> str:
         """The algorithm this method's attempts use."""
