@@ -52,7 +52,12 @@ def test_plan_paper_cases(client: TestClient, start: tuple, goal: tuple) -> None
     result = job["result"]
     assert result["feasible"] and result["status"] == "succeeded" and result["seed"] == 1
     assert result["control_points"][0] == list(start) and result["control_points"][-1] == list(goal)
-    assert len(result["control_points"]) == 7
+    # auto: the paper's 7-point curve, or the composite one where that single curve wiggles
+    if result["method"] == "bezier":
+        assert len(result["control_points"]) == 7 and result["segments"] is None
+    else:
+        assert result["method"] == "composite" and len(result["segments"]) >= 1
+        assert result["smoothness"]["sign_changes"] <= 2  # as often as its route turns
     path = result["path"]
     assert len(path["t"]) == len(path["x"]) == len(result["curvature"]) == 1001
     assert len(result["curvature_derivative"]) == 1001
