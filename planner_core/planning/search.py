@@ -91,10 +91,6 @@ class Finish(Protocol):
         """The swarm's best after the method's own polish (lowering ``cost``)."""
         ...
 
-    def keeps_refinement(self, swarm_cost: float, refined_cost: float) -> bool:
-        """Whether a refined curve, feasible, replaces the swarm's given their search costs."""
-        ...
-
 
 def search(
     encoding: Encoding,
@@ -110,7 +106,7 @@ def search(
     finish: Finish | None = None,
 ) -> Attempt:
     """The swarm's search over ``encoding`` from ``initial``, the method's polish and
-    refinement of its best (kept when the exact verdict accepts it and the method keeps it),
+    refinement of its best (kept when the exact verdict accepts it),
     and the exact verdict; the unpolished best replaces a polished one that collides or turns
     back, and the first initial particle is returned instead when only it is feasible (and
     does not turn back)."""
@@ -143,8 +139,7 @@ def search(
             iterations=settings.refine_iterations,
         ).positions
         verdict = judge(grid, encoding, refined, settings)
-        costs = objective(np.stack([polished, refined]))
-        if verdict.acceptable and finish.keeps_refinement(float(costs[0]), float(costs[1])):
+        if verdict.acceptable:
             polished, searched = refined, verdict
     if (not searched.check.feasible or searched.reversals) and polished is not result.x:
         polished = result.x

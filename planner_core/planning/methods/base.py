@@ -187,10 +187,6 @@ class CurveMethod(ABC):
         """Nothing to polish: the swarm's best is the attempt's curve."""
         return positions
 
-    def keeps_refinement(self, swarm_cost: float, refined_cost: float) -> bool:
-        """A feasible refined curve is kept: the method's aim is the smoothest curve."""
-        return True
-
     @abstractmethod
     def resume(self, context: AttemptContext, tail: Curve) -> tuple[Encoding, FloatArray]:
         """The encoding that continues ``tail`` (a previous curve's remaining part) from

@@ -26,7 +26,6 @@ class SegmentsMethod(WayPointMethod):
     name = "cubic_segments"
     default_algorithm = "mdpso"
     encoding_type = CubicSegments
-    refines = False  # its curvature jumps at the joints, where no smoothing can reach
 
     def check(self, settings: PlanSettings) -> None:
         """Straight end legs: no end curvature but 0, and a way point per end heading."""

@@ -43,6 +43,10 @@ class WayPointMethod(CurveMethod):
     """Shared seeding of the two methods whose particles are free points in the map."""
 
     encoding_type: type[BezierCurve] | type[CubicSegments]
+    refines = False
+    """The paper's methods are scored by Eq. 10, which the refinement raises on the paper's map
+    (case I: median J 465 -> 586) for little smoothness (the single curve's wiggles stay where
+    few control points cannot take them out; ``auto`` then takes the composite curve)."""
 
     def _encoding(
         self, context: AttemptContext, inner: int, reference: FloatArray | None = None
@@ -91,11 +95,6 @@ class WayPointMethod(CurveMethod):
         """The particle of the inner points fitted to ``target``, projected onto the ends."""
         inner = self._inner_guess(encoding, target, t)
         return encoding.positions(np.vstack([encoding.start, inner, encoding.goal]))
-
-    def keeps_refinement(self, swarm_cost: float, refined_cost: float) -> bool:
-        """The paper's methods are scored by Eq. 10: a refined curve is kept only where it
-        does not raise J."""
-        return refined_cost <= swarm_cost
 
     def search_samples(self, encoding: Encoding, context: AttemptContext) -> int:
         return WAYPOINT_SEARCH_SAMPLES
