@@ -12,6 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Literal, Protocol
 
+from service.json_text import JsonText
+
 Status = Literal["succeeded", "failed", "cancelled", "timed_out"]
 
 
@@ -35,10 +37,11 @@ class Task:
 
 @dataclass(frozen=True)
 class Outcome:
-    """How a task ended; ``progress`` is its last progress, ``map_cache`` hit or miss."""
+    """How a task ended; ``progress`` is its last progress, ``map_cache`` hit or miss.
+    A plan's ``result`` is its JSON text (written in the worker), a cell's a dict."""
 
     status: Status
-    result: dict[str, Any] | None = None
+    result: dict[str, Any] | JsonText | None = None
     error: str | None = None
     progress: dict[str, Any] | None = None
     map_cache: Literal["hit", "miss"] | None = None
@@ -48,7 +51,8 @@ class BackendEvents(Protocol):
     """The manager's side: called on the event loop's thread."""
 
     def started(self, task: Task, worker: str, pid: int | None) -> None:
-        """``task`` runs on ``worker`` (a name for humans; ``pid`` when it is local)."""
+        """``task`` runs on ``worker`` from now (a name for humans; ``pid`` when local): the
+        worker counts the task's time limit from when it started it."""
 
     def progress(self, task: Task, progress: dict[str, Any]) -> None: ...
 

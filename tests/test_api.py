@@ -52,9 +52,15 @@ def test_plan_paper_cases(client: TestClient, start: tuple, goal: tuple) -> None
     result = job["result"]
     assert result["feasible"] and result["status"] == "succeeded" and result["seed"] == 1
     assert result["control_points"][0] == list(start) and result["control_points"][-1] == list(goal)
-    # 7 control points, degree_step (2) more at each restart
-    counts = [attempt["control_point_count"] for attempt in result["attempts"]]
-    assert counts[0] == 7 and len(result["control_points"]) in counts
+    # auto: the paper's curve (7 control points, degree_step more at each restart), or the
+    # composite one where that single curve wiggles
+    if result["method"] == "bezier":
+        counts = [attempt["control_point_count"] for attempt in result["attempts"]]
+        assert counts[0] == 7 and len(result["control_points"]) in counts
+        assert result["segments"] is None
+    else:
+        assert result["method"] == "composite" and len(result["segments"]) >= 1
+        assert result["smoothness"]["sign_changes"] <= 2  # as often as its route turns
     path = result["path"]
     assert len(path["t"]) == len(path["x"]) == len(result["curvature"]) == 1001
     assert len(result["curvature_derivative"]) == 1001

@@ -188,7 +188,8 @@ def _plan(
     found, narrow = _find_route(grid, planning_grid, start_xy, goal_xy, settings)
     context = _context(planning_grid, start_xy, goal_xy, found, settings)
     context.notes.extend(notes)
-    schedule = METHODS[settings.method].schedule(settings, found)
+    policy = METHODS[settings.method]
+    schedule = policy.schedule(settings, found)
     if narrow is not None:
         context.notes.append(narrow)
         schedule = [(schedule[-1][0], 1)]
@@ -216,7 +217,10 @@ def _plan(
             reports.append(
                 _report(outcome, settings.weights.penalty_ratio * settings.penalty_growth**attempt)
             )
-            rank = (outcome.rank, float(result.fun))
+            # an acceptable curve the policy does not settle for is kept like a seeded one,
+            # in case none does better (auto: a single curve that wiggles)
+            settled = outcome.rank > 0 or policy.settles(method, outcome, context)
+            rank = (outcome.rank if settled else 1, float(result.fun))
             if best is None or rank < best[0]:
                 best = (rank, outcome)
             previous = outcome
@@ -314,7 +318,7 @@ def _continue(
         return None
     began = time.perf_counter()
     samples = settings.search_samples or method.search_samples(encoding, context)
-    cost = objective(encoding, samples, settings, grid, settings.weights.penalty_ratio)
+    cost = objective(encoding, samples, settings, grid, method.cost_weights(settings.weights))
     algorithm = method.algorithm(settings)
     verdict = judge(grid, encoding, centre, settings)
     if verdict.acceptable:
@@ -424,9 +428,10 @@ def _attempt(
         )
     samples = settings.search_samples or method.search_samples(encoding, context)
     ratio = settings.weights.penalty_ratio * settings.penalty_growth**attempt
+    weights = replace(method.cost_weights(settings.weights), penalty_ratio=ratio)
     return search(
         encoding,
-        objective(encoding, samples, settings, context.grid, ratio),
+        objective(encoding, samples, settings, context.grid, weights),
         initial,
         settings,
         context.grid,
@@ -435,5 +440,5 @@ def _attempt(
         rng,
         relay,
         remaining,
-        method.polish,
+        method,
     )

@@ -4,7 +4,8 @@ exact verdict on its best curve."""
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -15,11 +16,12 @@ from planner_core.geometry.curves import (
 )
 from planner_core.maps.grid import GridMap
 from planner_core.optimize import IterationInfo, OptimizeResult, minimize
-from planner_core.planning.cost import PathCost
+from planner_core.planning.cost import CostWeights, PathCost
+from planner_core.planning.refine import refine
 from planner_core.planning.settings import PlanSettings
 from planner_core.planning.verdict import Verdict, judge
 
-__all__ = ["Attempt", "ReversalPenalty", "objective", "search"]
+__all__ = ["Attempt", "Finish", "ReversalPenalty", "objective", "search"]
 
 FloatArray = NDArray[np.float64]
 
@@ -52,14 +54,15 @@ class Attempt:
 
 
 def objective(
-    encoding: Encoding, samples: int, settings: PlanSettings, grid: GridMap, ratio: float
+    encoding: Encoding, samples: int, settings: PlanSettings, grid: GridMap, weights: CostWeights
 ) -> Callable[[FloatArray], FloatArray]:
-    """The search cost of particles of ``encoding`` (with the reversal penalty where end
-    conditions hold it)."""
+    """The search cost of particles of ``encoding`` under ``weights`` (with the reversal
+    penalty where end conditions hold it)."""
+    ratio = weights.penalty_ratio
     cost = PathCost(
         grid,
         encoding.sampled(samples),
-        replace(settings.weights, penalty_ratio=ratio),
+        weights,
         settings.clearance_for(grid),
         settings.curvature_derivative,
         np.float32 if settings.search_precision == "single" else np.float64,
@@ -76,7 +79,17 @@ def objective(
     return objective
 
 
-Polish = Callable[[Encoding, FloatArray, Callable[[FloatArray], FloatArray]], FloatArray]
+class Finish(Protocol):
+    """What a curve method does to the swarm's best curve before the verdict."""
+
+    refines: bool
+    """Whether the smoothness refinement (:mod:`planner_core.planning.refine`) follows."""
+
+    def polish(
+        self, encoding: Encoding, positions: FloatArray, cost: Callable[[FloatArray], FloatArray]
+    ) -> FloatArray:
+        """The swarm's best after the method's own polish (lowering ``cost``)."""
+        ...
 
 
 def search(
@@ -90,12 +103,13 @@ def search(
     rng: np.random.Generator,
     relay: Callable[[IterationInfo], bool | None],
     remaining: float | None,
-    polish: Polish | None = None,
+    finish: Finish | None = None,
 ) -> Attempt:
-    """The swarm's search over ``encoding`` from ``initial``, the method's polish of its
-    best, and the exact verdict; the unpolished best replaces a polished one that collides
-    or turns back, and the first initial particle is returned instead when only it is
-    feasible (and does not turn back)."""
+    """The swarm's search over ``encoding`` from ``initial``, the method's polish and
+    refinement of its best (kept when the exact verdict accepts it),
+    and the exact verdict; the unpolished best replaces a polished one that collides or turns
+    back, and the first initial particle is returned instead when only it is feasible (and
+    does not turn back)."""
     result = minimize(
         objective,
         encoding.bounds,
@@ -108,8 +122,25 @@ def search(
         time_budget_s=remaining,
         initial_positions=initial,
     )
-    polished = result.x if polish is None else polish(encoding, result.x, objective)
+    polished = result.x if finish is None else finish.polish(encoding, result.x, objective)
     searched = judge(grid, encoding, polished, settings)
+    if (
+        finish is not None
+        and finish.refines
+        and settings.refine_iterations > 0
+        and searched.acceptable
+    ):
+        refined = refine(
+            encoding,
+            polished,
+            grid,
+            settings.route_margin_for(grid),
+            settings.curvature_limit,
+            iterations=settings.refine_iterations,
+        ).positions
+        verdict = judge(grid, encoding, refined, settings)
+        if verdict.acceptable:
+            polished, searched = refined, verdict
     if (not searched.check.feasible or searched.reversals) and polished is not result.x:
         polished = result.x
         searched = judge(grid, encoding, polished, settings)

@@ -48,8 +48,9 @@ class PlanSettings:
         swarm_size, iterations: S and kmax (paper: 50 and 100).
         algorithm: registry name; None means ``improved_pso`` (``mdpso`` for cubic segments).
         algorithm_options: overrides of the algorithm's default options.
-        weights: Eq. 10 weights, the penalty ratio and the length scale (paper: 1, 10000, 1000,
-            30; the length scale ``cell_size / 10``).
+        weights: Eq. 10 weights, the penalty ratio, the length scale (paper: 1, 10000, 1000,
+            30; the length scale ``cell_size / 10``) and the integral smoothness terms' weights
+            (None: the curve method's default; 0 in paper mode, so J is Eq. 10 exactly).
         samples: samples of the returned path and profiles; None: 1001, or one per half cell
             of path where that is more.
         search_samples: samples per curve during the search; None: the method's choice (256
@@ -89,6 +90,8 @@ class PlanSettings:
             nearest ``start`` to its end seeds the plan; its method is the plan's.
         replan_iterations: iterations of the swarm that repairs a continued curve where
             its remaining part, moved to the new start, collides.
+        refine_iterations: most steps of the deterministic refinement of each attempt's best
+            curve (:mod:`planner_core.planning.refine`); 0 leaves the swarm's curve as it is.
         path_resolution: arc length between the result's poses (None: the map's cell size).
         frame_id: the frame the result's coordinates are in (the ROS output's header).
     """
@@ -128,6 +131,7 @@ class PlanSettings:
     goal_curvature: float | None = None
     warm_start: Curve | None = None
     replan_iterations: int = 20
+    refine_iterations: int = 30
     path_resolution: float | None = None
     frame_id: str = "map"
 
@@ -137,13 +141,14 @@ class PlanSettings:
         1001 samples, the weights in map units."""
         base = cls(
             method="bezier",
-            weights=CostWeights(length_scale=1.0),
+            weights=CostWeights(length_scale=1.0, bending=0.0, curvature_variation=0.0),
             initialization="random",
             max_attempts=1,
             clearance=0.0,
             search_samples=1001,
             search_precision="double",
             bounds_margin=0.0,
+            refine_iterations=0,
         )
         return replace(base, **overrides)
 

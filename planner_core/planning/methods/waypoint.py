@@ -43,6 +43,10 @@ class WayPointMethod(CurveMethod):
     """Shared seeding of the two methods whose particles are free points in the map."""
 
     encoding_type: type[BezierCurve] | type[CubicSegments]
+    refines = False
+    """The paper's methods are scored by Eq. 10, which the refinement raises on the paper's map
+    (case I: median J 465 -> 586) for little smoothness (the single curve's wiggles stay where
+    few control points cannot take them out; ``auto`` then takes the composite curve)."""
 
     def _encoding(
         self, context: AttemptContext, inner: int, reference: FloatArray | None = None
