@@ -154,28 +154,53 @@ def _wall_beside(grid: GridMap, result: PlanResult, s: float, length: float) -> 
     return GridMap(blocked, size)
 
 
-@pytest.mark.parametrize("method", ["bezier", "composite"])
-def test_a_pose_off_the_path_is_repaired_by_the_swarm(paper_map: GridMap, method: str) -> None:
-    """The robot veered by 0.1 rad; for the composite curve, which survives that, a thin
-    wall is also put beside the remaining part where it crosses the curve: the swarm
-    repairs the continuation (a continued curve, not a fresh plan)."""
+def test_a_pose_off_the_path_is_repaired_by_the_swarm(paper_map: GridMap) -> None:
+    """The robot veered by 0.1 rad off the paper's curve: the swarm repairs the
+    continuation (a continued curve, not a fresh plan)."""
     start, goal = CASES["I"]
-    settings = PlanSettings(seed=1, method=method, **QUICK)  # type: ignore[arg-type]
+    settings = PlanSettings(seed=1, method="bezier", **QUICK)
     previous = plan(paper_map, start, goal, settings)
     on, _ = _pose_on(previous, 10.0)
     assert on.heading is not None
     turned = Pose(on.x, on.y, on.heading + 0.1, on.curvature)  # the robot veered: 0.1 rad
-    grid = paper_map
-    if method == "composite":
-        kept = replan(paper_map, previous, turned, settings)
-        assert kept.continued and kept.attempts[0].iterations == 0  # survives the veer
-        grid = _wall_beside(paper_map, kept, 100.0, 20.0)
-        encoding = kept.curve.encoding()
-        pieces = encoding.pieces(kept.control_points)
-        assert not check_curve(grid, pieces, encoding.breaks).feasible  # the part left collides
-    result = replan(grid, previous, turned, settings)
+    result = replan(paper_map, previous, turned, settings)
     assert result.continued and result.feasible and result.attempts[0].iterations == 20
     assert len(result.attempts) == 1 and result.grid_path == []  # repaired, not planned afresh
+    assert abs(math.remainder(result.heading[0] - turned.heading, math.tau)) < 1e-9  # type: ignore[operator]
+    again = replan(paper_map, previous, turned, settings)
+    np.testing.assert_array_equal(again.control_points, result.control_points)
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_a_wall_across_the_composite_continuation_is_repaired_or_planned_afresh(
+    paper_map: GridMap, seed: int
+) -> None:
+    """The composite curve survives the veer; a thin wall put beside its remaining part,
+    where it crosses the curve, makes the continuation collide. The swarm's repair is tried
+    first (seeded around the continuation); where the exact verdict rejects it (its sampled
+    penalty misses a crossing a few fine cells long: most seeds here), a fresh plan follows.
+    Either way the result is feasible, starts at the pose and is reproducible."""
+    start, goal = CASES["I"]
+    settings = PlanSettings(seed=seed, method="composite", **QUICK)
+    previous = plan(paper_map, start, goal, settings)
+    on, _ = _pose_on(previous, 10.0)
+    assert on.heading is not None
+    turned = Pose(on.x, on.y, on.heading + 0.1, on.curvature)
+    kept = replan(paper_map, previous, turned, settings)
+    assert kept.continued and kept.attempts[0].iterations == 0  # survives the veer
+    grid = _wall_beside(paper_map, kept, 100.0, 20.0)
+    encoding = kept.curve.encoding()
+    assert not check_curve(grid, encoding.pieces(kept.control_points), encoding.breaks).feasible
+    result = replan(grid, previous, turned, settings)
+    first = result.attempts[0]
+    assert first.continued and first.iterations == 20  # the repair was tried first
+    assert result.feasible and result.status == "succeeded"
+    if result.continued:
+        assert len(result.attempts) == 1 and result.grid_path == []
+    else:
+        assert not first.feasible and result.grid_path  # planned afresh on the grid
+        assert not any(attempt.continued for attempt in result.attempts[1:])
+    assert math.hypot(result.x[0] - turned.x, result.y[0] - turned.y) < 1e-9
     assert abs(math.remainder(result.heading[0] - turned.heading, math.tau)) < 1e-9  # type: ignore[operator]
     again = replan(grid, previous, turned, settings)
     np.testing.assert_array_equal(again.control_points, result.control_points)
@@ -239,9 +264,10 @@ def test_a_robot_off_its_path_just_before_a_knot_gets_a_smooth_correction(
 ) -> None:
     """Just before a knot the remaining first span is a sliver; the robot 0.3 units off its
     path and turned by 0.02 rad: the correction is spread over ten cells and the sliver is
-    merged into the next span, so the curvature leaves the robot's own without a jump."""
+    merged into the next span, so the curvature leaves the robot's own without a jump. (The
+    search keeps a unit from obstacles, so the offset continuation stays clear of them.)"""
     start, goal = CASES["I"]
-    settings = PlanSettings(seed=1, method="composite", **QUICK)
+    settings = PlanSettings(seed=1, method="composite", clearance=1.0, **QUICK)
     previous = plan(paper_map, start, goal, settings)
     assert previous.knots is not None
     knot = float(previous.knots[7])

@@ -21,7 +21,7 @@ from planner_core.planning.refine import refine
 from planner_core.planning.settings import PlanSettings
 from planner_core.planning.verdict import Verdict, judge
 
-__all__ = ["Attempt", "Finish", "ReversalPenalty", "objective", "search"]
+__all__ = ["Attempt", "Finish", "Objective", "ReversalPenalty", "objective", "search"]
 
 FloatArray = NDArray[np.float64]
 
@@ -53,12 +53,32 @@ class Attempt:
         return 1 if self.fallback else 0
 
 
+class Objective:
+    """The search cost of particles of an encoding under cost weights (with the reversal
+    penalty where end conditions hold it)."""
+
+    def __init__(self, encoding: Encoding, cost: PathCost, reversal: ReversalPenalty) -> None:
+        self.encoding = encoding
+        self.cost = cost
+        self.reversal = reversal
+
+    def __call__(self, positions: FloatArray) -> FloatArray:
+        points = self.encoding.control_points(positions)
+        if not self.encoding.layout.constrained:
+            return self.cost(points)
+        return self.cost(points) + self.reversal(points)
+
+    def shape(self, positions: FloatArray) -> FloatArray:
+        """J without the obstacle penalty: what the curve's length and curvature cost (the
+        exact verdict, not the search's sampled penalty, says whether it collides)."""
+        terms = self.cost.breakdown(self.encoding.control_points(positions))
+        return np.asarray(terms.total - terms.penalty, dtype=np.float64)
+
+
 def objective(
     encoding: Encoding, samples: int, settings: PlanSettings, grid: GridMap, weights: CostWeights
-) -> Callable[[FloatArray], FloatArray]:
-    """The search cost of particles of ``encoding`` under ``weights`` (with the reversal
-    penalty where end conditions hold it)."""
-    ratio = weights.penalty_ratio
+) -> Objective:
+    """The :class:`Objective` of ``encoding`` under ``weights`` on ``grid``."""
     cost = PathCost(
         grid,
         encoding.sampled(samples),
@@ -68,15 +88,8 @@ def objective(
         np.float32 if settings.search_precision == "single" else np.float64,
         settings.curvature_limit,
     )
-    reversal = ReversalPenalty(cost.curve, (ratio - 1.0) * settings.weights.length)
-
-    def objective(positions: FloatArray) -> FloatArray:
-        points = encoding.control_points(positions)
-        if not encoding.layout.constrained:
-            return cost(points)
-        return cost(points) + reversal(points)
-
-    return objective
+    penalty = (weights.penalty_ratio - 1.0) * settings.weights.length
+    return Objective(encoding, cost, ReversalPenalty(cost.curve, penalty))
 
 
 class Finish(Protocol):
@@ -94,7 +107,7 @@ class Finish(Protocol):
 
 def search(
     encoding: Encoding,
-    objective: Callable[[FloatArray], FloatArray],
+    objective: Objective,
     initial: FloatArray | None,
     settings: PlanSettings,
     grid: GridMap,
@@ -139,7 +152,8 @@ def search(
             iterations=settings.refine_iterations,
         ).positions
         verdict = judge(grid, encoding, refined, settings)
-        if verdict.acceptable:
+        before, after = objective.shape(np.stack([polished, refined]))
+        if verdict.acceptable and after <= before:
             polished, searched = refined, verdict
     if (not searched.check.feasible or searched.reversals) and polished is not result.x:
         polished = result.x
