@@ -55,10 +55,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from local_smoothing import RawDistance, check_result, smooth_checked
+from real_maps import load, nav2_pairs, shipped
 from scipy import ndimage
 
-from bench.local_smoothing import RawDistance, check_result, smooth_checked
-from bench.real_maps import load, nav2_pairs, shipped
 from planner_core import contract
 from planner_core.geometry.smoothness import smoothness, turn_signs
 from planner_core.maps import GridMap

@@ -5,12 +5,17 @@ from __future__ import annotations
 
 import itertools
 import math
+import sys
+from pathlib import Path
 
 import numpy as np
 
-from bench.local_smoothing import Smoothed, has_cusp, profile
-from bench.smoothness import nav2_costmap, nav2_figures
 from planner_core.maps import GridMap
+
+# the benches are scripts (``python bench/smoothness.py``) that import their siblings
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
+from local_smoothing import Smoothed, has_cusp, profile
+from smoothness import nav2_costmap, nav2_figures
 
 
 def _bernstein(points: np.ndarray, t: np.ndarray) -> np.ndarray:
