@@ -184,7 +184,9 @@ def test_compare_writes_both_results_and_a_plot(
         str(figure),
     )
     assert code in (0, 1) and "cubic_segments + mdpso" in text and "joints" in text
-    assert _result(out).method == "bezier" and _result(other).method == "cubic_segments"
+    # auto: the paper's single curve, or the composite one where that curve wiggles
+    assert _result(out).method in ("bezier", "composite")
+    assert _result(other).method == "cubic_segments"
     assert code == (0 if _result(out).feasible and _result(other).feasible else 1)
     assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and figure.stat().st_size > 20_000
 
