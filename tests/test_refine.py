@@ -11,12 +11,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from planner_core.geometry.curves import BezierCurve, CompositeCurve, Encoding
+from planner_core.geometry.curves import BezierCurve, CompositeCurve, CurveProfile, Encoding
 from planner_core.geometry.ends import EndCondition
 from planner_core.maps.grid import GridMap
 from planner_core.planning import PlanResult, PlanSettings, plan
 from planner_core.planning import search as search_module
 from planner_core.planning.refine import Refinement, SmoothnessEnergy
+from planner_core.planning.search import keeps_shape
 
 RADIUS = 0.2
 # through a corridor, passing a wall's tooth within the robot's radius plus the margin
@@ -198,3 +199,19 @@ def test_the_refinement_lowers_the_bending_energy_and_keeps_the_curve_feasible(
     encoding = refined.curve.encoding()
     dense = encoding.evaluate(refined.control_points, np.linspace(0.0, 1.0, 20001), 0)
     assert _disc_clearance(winding, dense) >= RADIUS  # the robot's disc, checked densely
+
+
+def _profile(length: float, peak: float) -> CurveProfile:
+    """A straight profile of ``length`` whose |dkappa/ds| peaks at ``peak`` mid-way."""
+    t = np.linspace(0.0, 1.0, 101)
+    bump = peak * np.exp(-(((t - 0.5) / 0.05) ** 2))
+    zeros = np.zeros_like(t)
+    points = np.stack([t * length, zeros], axis=-1)
+    return CurveProfile(t, points, t * length, zeros, zeros, bump, bump)
+
+
+def test_a_refined_curve_much_longer_or_with_a_spike_is_not_kept() -> None:
+    swarm = _profile(10.0, 1.0)
+    assert keeps_shape(_profile(10.5, 1.5), swarm)  # a little longer, a little steeper
+    assert not keeps_shape(_profile(11.5, 0.5), swarm)  # 15 % longer
+    assert not keeps_shape(_profile(9.5, 3.0), swarm)  # a spike of three times the peak

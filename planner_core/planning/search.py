@@ -11,6 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planner_core.geometry.curves import (
+    CurveProfile,
     Encoding,
     SampledCurve,
 )
@@ -24,6 +25,9 @@ from planner_core.planning.verdict import Verdict, judge
 __all__ = ["Attempt", "Finish", "Objective", "ReversalPenalty", "objective", "search"]
 
 FloatArray = NDArray[np.float64]
+
+REFINED_LENGTH_RATIO = 1.10
+REFINED_SPIKE_RATIO = 2.0
 
 
 @dataclass
@@ -68,12 +72,6 @@ class Objective:
             return self.cost(points)
         return self.cost(points) + self.reversal(points)
 
-    def shape(self, positions: FloatArray) -> FloatArray:
-        """J without the obstacle penalty: what the curve's length and curvature cost (the
-        exact verdict, not the search's sampled penalty, says whether it collides)."""
-        terms = self.cost.breakdown(self.encoding.control_points(positions))
-        return np.asarray(terms.total - terms.penalty, dtype=np.float64)
-
 
 def objective(
     encoding: Encoding, samples: int, settings: PlanSettings, grid: GridMap, weights: CostWeights
@@ -90,6 +88,18 @@ def objective(
     )
     penalty = (weights.penalty_ratio - 1.0) * settings.weights.length
     return Objective(encoding, cost, ReversalPenalty(cost.curve, penalty))
+
+
+def keeps_shape(refined: CurveProfile, searched: CurveProfile) -> bool:
+    """Whether a refined curve keeps the swarm curve's shape where the refinement's energy
+    does not look: at most ``REFINED_LENGTH_RATIO`` times as long, and its largest
+    ``|dkappa/ds|`` at most ``REFINED_SPIKE_RATIO`` times the swarm curve's (on 40 real-map
+    pairs, without these, one refined curve grew 23 % longer and another had a spike of
+    ``|dkappa/dt|`` 910 where the swarm's peaked at 3.7)."""
+    longer = refined.s[-1] > REFINED_LENGTH_RATIO * searched.s[-1]
+    peak = float(np.max(np.abs(refined.curvature_derivative_ds)))
+    spike = peak > REFINED_SPIKE_RATIO * float(np.max(np.abs(searched.curvature_derivative_ds)))
+    return not (longer or spike)
 
 
 class Finish(Protocol):
@@ -119,7 +129,7 @@ def search(
     finish: Finish | None = None,
 ) -> Attempt:
     """The swarm's search over ``encoding`` from ``initial``, the method's polish and
-    refinement of its best (kept when the exact verdict accepts it),
+    refinement of its best (kept when the exact verdict accepts it and :func:`keeps_shape`),
     and the exact verdict; the unpolished best replaces a polished one that collides or turns
     back, and the first initial particle is returned instead when only it is feasible (and
     does not turn back)."""
@@ -152,8 +162,7 @@ def search(
             iterations=settings.refine_iterations,
         ).positions
         verdict = judge(grid, encoding, refined, settings)
-        before, after = objective.shape(np.stack([polished, refined]))
-        if verdict.acceptable and after <= before:
+        if verdict.acceptable and keeps_shape(verdict.profile, searched.profile):
             polished, searched = refined, verdict
     if (not searched.check.feasible or searched.reversals) and polished is not result.x:
         polished = result.x
