@@ -2,7 +2,7 @@
 
 A k-d tree of the boundary cells' centres is built once per map (``GridMap.derived``); a
 blocked square can be nearer a point than its nearest centre's square only if its centre lies
-within half a cell diagonal more, so only those few are measured exactly.
+within half a cell diagonal more, so only those few are measured exactly (``_nearest_squares``).
 """
 
 from __future__ import annotations
@@ -24,6 +24,8 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
+
+NEAREST_CENTRES = 8
 
 
 def _boundary_tree(grid: GridMap) -> tuple[cKDTree | None, FloatArray]:
@@ -47,26 +49,50 @@ def _square_distance(points: FloatArray, lows: FloatArray, size: float) -> Float
     return np.asarray(np.hypot(gap[..., 0], gap[..., 1]))
 
 
+def _nearest_squares(
+    tree: cKDTree, lows: FloatArray, xy: FloatArray, size: float, reach: float
+) -> tuple[FloatArray, NDArray[np.int64]]:
+    """For each point, the distance to the nearest boundary square and its index (``inf`` and
+    -1 when none is within ``reach``), exact.
+
+    The nearest square's centre lies at most half a cell diagonal farther than that square:
+    the ``NEAREST_CENTRES`` nearest centres are measured; a point for which more centres may
+    lie within that band (its last centre is not beyond the best square and the half
+    diagonal) is measured again against every centre in the band.
+    """
+    half_diagonal = size * math.sqrt(0.5)
+    count = min(NEAREST_CENTRES, tree.n)
+    centres, index = tree.query(xy, k=count, distance_upper_bound=reach + half_diagonal)
+    centres, index = centres.reshape(len(xy), count), index.reshape(len(xy), count)
+    found = np.isfinite(centres)
+    gaps = np.full(centres.shape, math.inf)
+    rows, cols = np.nonzero(found)
+    gaps[rows, cols] = _square_distance(xy[rows], lows[index[rows, cols]], size)
+    pick = np.argmin(gaps, axis=1)
+    distance = gaps[np.arange(len(xy)), pick]
+    nearest = np.where(np.isfinite(distance), index[np.arange(len(xy)), pick], -1)
+    open_ = found[:, -1] & (centres[:, -1] <= np.minimum(distance, reach) + half_diagonal)
+    for point in np.flatnonzero(open_):  # a dense cluster of boundary cells: rare
+        cells = np.asarray(tree.query_ball_point(xy[point], distance[point] + half_diagonal))
+        band = _square_distance(xy[point], lows[cells], size)
+        distance[point], nearest[point] = band.min(), cells[np.argmin(band)]
+    far = distance >= reach
+    distance[far], nearest[far] = math.inf, -1
+    return distance, nearest
+
+
 def point_clearances(grid: GridMap, points: ArrayLike, cap: float = math.inf) -> FloatArray:
     """Distance from each point to the nearest blocked cell (0 inside one), up to ``cap``.
 
-    Exact below ``cap``: the k-d tree of boundary cells (built once per map) gives each
-    point's nearest cell centre; a blocked square can be nearer than that cell's square only
-    if its centre lies within half a cell diagonal more, so only those are measured.
+    Exact below ``cap`` (:func:`_nearest_squares` on the k-d tree of boundary cells, built
+    once per map).
     """
     xy = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     tree, lows = grid.derived("boundary_tree", lambda: _boundary_tree(grid))
     if tree is None or xy.size == 0:
         return np.full(xy.shape[0], math.inf)
-    size = grid.cell_size
-    reach = size * math.sqrt(0.5)
-    _, nearest = tree.query(xy)
-    best = np.minimum(_square_distance(xy, lows[nearest], size), cap)
-    neighbours = tree.query_ball_point(xy, best + reach)
-    counts = np.fromiter((len(n) for n in neighbours), dtype=np.int64, count=len(neighbours))
-    owners = np.repeat(np.arange(xy.shape[0]), counts)
-    cells = np.concatenate([np.asarray(n, dtype=np.int64) for n in neighbours])
-    np.minimum.at(best, owners, _square_distance(xy[owners], lows[cells], size))
+    best, _ = _nearest_squares(tree, lows, xy, grid.cell_size, cap)
+    best = np.minimum(best, cap)
     inside = grid.cell_of(xy[:, 0], xy[:, 1]) >= 0
     best[inside & ~grid.points_feasible(xy)] = 0.0
     return best
@@ -181,22 +207,10 @@ def nearest_obstacles(
     if tree is None or xy.size == 0:
         return distance, closest
     size = grid.cell_size
-    bound = reach + size * math.sqrt(0.5)  # a square within reach has its centre this near
-    centre, _ = tree.query(xy, distance_upper_bound=bound)
-    candidates = np.flatnonzero(np.isfinite(centre))
-    if candidates.size:
-        neighbours = tree.query_ball_point(xy[candidates], bound)
-        counts = np.fromiter((len(n) for n in neighbours), dtype=np.int64, count=candidates.size)
-        owners = np.repeat(candidates, counts)
-        cells = np.concatenate([np.asarray(n, dtype=np.int64) for n in neighbours])
-        gaps = _square_distance(xy[owners], lows[cells], size)
-        order = np.lexsort((gaps, owners))
-        first = order[np.concatenate([[True], owners[order][1:] != owners[order][:-1]])]
-        near = first[gaps[first] < reach]
-        who = owners[near]
-        distance[who] = gaps[near]
-        low = lows[cells[near]]
-        closest[who] = np.clip(xy[who], low, low + size)
+    distance, nearest = _nearest_squares(tree, lows, xy, size, reach)
+    who = np.flatnonzero(nearest >= 0)
+    low = lows[nearest[who]]
+    closest[who] = np.clip(xy[who], low, low + size)
     inside = grid.cell_of(xy[:, 0], xy[:, 1]) >= 0
     blocked = inside & ~grid.points_feasible(xy)
     distance[blocked] = 0.0

@@ -183,7 +183,16 @@ class SmoothnessEnergy:
         derivatives = self.curvature_nodes.at(points)
         components = np.concatenate([d.T for d in derivatives[1:]])
         values = self._residuals(components).real
-        barrier = self._clearance(points)[0]
+        # a node whose clearance at the last evaluate, less how far it has moved, is still
+        # beyond the margin adds nothing (the clearance is 1-Lipschitz): only the others are
+        # measured
+        position = self.clearance_nodes.at(points)[0]
+        moved = np.hypot(*(position - self.positions).T)
+        near = np.minimum(self.room, self.lookout) - moved < self.margin
+        distance = np.full(position.shape[0], math.inf)
+        reach = self.offset + self.lookout
+        distance[near] = nearest_obstacles(self.obstacles, position[near], reach)[0] - self.offset
+        barrier = self._barrier(distance)
         return float(np.sum(values * values) + barrier @ barrier)
 
     def safe_step(self, step: FloatArray) -> FloatArray:
@@ -261,12 +270,16 @@ class SmoothnessEnergy:
         norm = np.maximum(np.hypot(away[:, 0], away[:, 1]), 1e-12)
         gradient = away / norm[:, None]
         distance = distance - self.offset
-        self.room, self.away = distance, gradient
+        self.room, self.away, self.positions = distance, gradient, position
         root = np.sqrt(self.norm * BARRIER / self.scale * self.clearance_nodes.weights)
         active = distance < self.margin
-        values = np.where(active, root * (self.margin - distance) / self.margin, 0.0)
         slope = np.where(active, -root / self.margin, 0.0)[:, None] * gradient
-        return values, slope
+        return self._barrier(distance), slope
+
+    def _barrier(self, distance: FloatArray) -> FloatArray:
+        """``sqrt(B ds / l) (m - d)_+ / m`` at every clearance node (``d`` beyond the radius)."""
+        root = np.sqrt(self.norm * BARRIER / self.scale * self.clearance_nodes.weights)
+        return np.where(distance < self.margin, root * (self.margin - distance) / self.margin, 0.0)
 
     def _layout_jacobian(self, positions: FloatArray) -> FloatArray:
         """``d (x_0, y_0, .., x_{K-1}, y_{K-1}) / d positions``: one to one for the free inner
