@@ -144,17 +144,21 @@ def test_composite_plan_is_deterministic_per_seed() -> None:
 def test_same_map_in_another_unit_gives_the_same_path_up_to_scale(
     paper_map: GridMap, method: str
 ) -> None:
-    """Cells 10 units wide or 1.25 (a power of two apart, so every rounding scales too)."""
+    """Cells 10 units wide or 1.25: a power of two apart, so every rounding of the swarm's
+    search scales too and the single curve is the same bit for bit; the composite curve's
+    refinement takes square roots of lengths (8 is not a square), so it agrees to rounding."""
     small = GridMap(paper_map.blocked, 1.25)
     start, goal = np.array(CASES["II"][0]), np.array(CASES["II"][1])
     settings = PlanSettings(seed=3, method=method)  # type: ignore[arg-type]
     big = plan(paper_map, start, goal, settings)
     tiny = plan(small, start / 8, goal / 8, settings)
     assert big.feasible and tiny.feasible
-    np.testing.assert_array_equal(tiny.control_points * 8, big.control_points)
+    exact = method == "bezier"
+    rtol = 0.0 if exact else 1e-9
+    np.testing.assert_allclose(tiny.control_points * 8, big.control_points, rtol=rtol, atol=0)
     for name in ("total", "length", "weighted_curvature", "weighted_curvature_derivative"):
-        assert tiny.cost[name] * 8 == big.cost[name]
-    assert tiny.max_curvature == big.max_curvature * 8
+        assert tiny.cost[name] * 8 == pytest.approx(big.cost[name], rel=rtol, abs=0)
+    assert tiny.max_curvature == pytest.approx(big.max_curvature * 8, rel=rtol, abs=0)
 
 
 def test_metres_and_centimetres_plan_alike(paper_map: GridMap) -> None:
