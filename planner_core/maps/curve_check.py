@@ -12,6 +12,7 @@ radius from every blocked cell (``docs/design.md``, "Feasible").
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -79,54 +80,19 @@ def check_pieces(
     in the global parameter, located to about 1/40 of a cell (samples are also at most half
     a cell apart, and a twentieth in the re-sampled intervals).
     """
-    chain = np.asarray(pieces, dtype=np.float64)
-    spans = np.asarray(breaks, dtype=np.float64)
     chord = 0.5 * tolerance
-    coarse_tol = 0.01 * grid.cell_size if coarse_chord is None else coarse_chord
-    polygon = np.linalg.norm(np.diff(chain, axis=-2), axis=-1).sum(axis=-1)
-    steps = np.ceil(polygon / (0.5 * grid.cell_size)).astype(np.int64) + 1
-    coarse_u = [
-        np.linspace(0.0, 1.0, max(dense_sample_count(p, coarse_tol), int(n)))
-        for p, n in zip(chain, steps, strict=True)
-    ]
-    coarse = [evaluate(p, u) for p, u in zip(chain, coarse_u, strict=True)]
-    owner = np.concatenate([np.full(u.size - 1, j) for j, u in enumerate(coarse_u)])
-    left = np.concatenate([u[:-1] for u in coarse_u])
-    right = np.concatenate([u[1:] for u in coarse_u])
-    unsure, _ = segments_violations(
-        grid,
-        np.concatenate([c[:-1] for c in coarse]),
-        np.concatenate([c[1:] for c in coarse]),
-        shrink=-coarse_tol,
-    )
-    samples = sum(u.size for u in coarse_u)
-    runs: list[tuple[float, float, int]] = []
-    for piece in np.unique(owner[unsure]):
-        mine = unsure & (owner == piece)
-        fine_count = max(dense_sample_count(chain[piece], chord), int(20 * steps[piece]))
-        lo, hi = left[mine], right[mine]
-        per = np.maximum(2, np.ceil((hi - lo) * (fine_count - 1)).astype(np.int64) + 1)
-        interval = np.repeat(np.arange(per.size), per)
-        step = np.arange(interval.size) - np.repeat(np.cumsum(per) - per, per)
-        u = lo[interval] + (hi - lo)[interval] * step / (per[interval] - 1)
-        violated, cells = segment_violations(
-            grid, evaluate(chain[piece], u), shrink=tolerance - chord
-        )
-        violated &= interval[:-1] == interval[1:]  # no segment joins two separate intervals
-        samples += int(u.size)
-        if not violated.any():
-            continue
-        t = spans[piece] + u * (spans[piece + 1] - spans[piece])
-        flags = np.concatenate([[False], violated, [False]])
-        for first, end in zip(
-            np.flatnonzero(~flags[:-1] & flags[1:]),
-            np.flatnonzero(flags[:-1] & ~flags[1:]),
-            strict=True,
-        ):
-            named = cells[first:end][cells[first:end] >= 0]
-            runs.append((float(t[first]), float(t[end]), int(named[0]) if named.size else -1))
-    merged = _merged(runs)  # runs of neighbouring intervals are one collision
-    distance = 0.0 if merged else clearance(grid, np.concatenate(coarse))
+    coarse = _Coarse(grid, pieces, breaks, coarse_chord)
+    unsure, _ = segments_violations(grid, coarse.starts, coarse.ends, shrink=-coarse.chord)
+
+    def fine(points: FloatArray) -> tuple[NDArray[np.bool_], NDArray[np.int64]]:
+        return segment_violations(grid, points, shrink=tolerance - chord)
+
+    def first_named(cells: NDArray[np.int64]) -> int:
+        named = cells[cells >= 0]
+        return int(named[0]) if named.size else -1
+
+    merged, samples = coarse.resampled(unsure, chord, fine, first_named)
+    distance = 0.0 if merged else clearance(grid, coarse.points)
     return CurveCheck(not merged, samples, merged, distance)
 
 
@@ -161,57 +127,92 @@ def check_disc(
     2``: so it is reported infeasible exactly when it comes more than ``tolerance`` inside the
     radius of an obstacle, or more than that off the map.
     """
-    chain = np.asarray(pieces, dtype=np.float64)
-    spans = np.asarray(breaks, dtype=np.float64)
     chord = 0.5 * tolerance
-    coarse_tol = 0.01 * grid.cell_size if coarse_chord is None else coarse_chord
-    polygon = np.linalg.norm(np.diff(chain, axis=-2), axis=-1).sum(axis=-1)
-    steps = np.ceil(polygon / (0.5 * grid.cell_size)).astype(np.int64) + 1
-    coarse_u = [
-        np.linspace(0.0, 1.0, max(dense_sample_count(p, coarse_tol), int(n)))
-        for p, n in zip(chain, steps, strict=True)
-    ]
-    coarse = [evaluate(p, u) for p, u in zip(chain, coarse_u, strict=True)]
-    starts = np.concatenate([c[:-1] for c in coarse])
-    ends = np.concatenate([c[1:] for c in coarse])
-    owner = np.concatenate([np.full(u.size - 1, j) for j, u in enumerate(coarse_u)])
-    left = np.concatenate([u[:-1] for u in coarse_u])
-    right = np.concatenate([u[1:] for u in coarse_u])
-    reach = radius + coarse_tol + 4 * grid.cell_size
-    distance, _ = segment_clearances(grid, starts, ends, reach)
-    off_map = _off_map(grid, starts, ends, -coarse_tol)
-    unsure = (distance < radius + coarse_tol) | off_map
-    samples = sum(u.size for u in coarse_u)
-    runs: list[tuple[float, float, int]] = []
-    for piece in np.unique(owner[unsure]):
-        mine = unsure & (owner == piece)
-        fine_count = max(dense_sample_count(chain[piece], chord), int(20 * steps[piece]))
-        lo, hi = left[mine], right[mine]
-        per = np.maximum(2, np.ceil((hi - lo) * (fine_count - 1)).astype(np.int64) + 1)
-        interval = np.repeat(np.arange(per.size), per)
-        step = np.arange(interval.size) - np.repeat(np.cumsum(per) - per, per)
-        u = lo[interval] + (hi - lo)[interval] * step / (per[interval] - 1)
-        points = evaluate(chain[piece], u)
+    coarse = _Coarse(grid, pieces, breaks, coarse_chord)
+    reach = radius + coarse.chord + 4 * grid.cell_size
+    distance, _ = segment_clearances(grid, coarse.starts, coarse.ends, reach)
+    off_map = _off_map(grid, coarse.starts, coarse.ends, -coarse.chord)
+    unsure = (distance < radius + coarse.chord) | off_map
+
+    def fine(points: FloatArray) -> tuple[NDArray[np.bool_], NDArray[np.int64]]:
         near, cells = segment_clearances(grid, points[:-1], points[1:], radius)
         outside = _off_map(grid, points[:-1], points[1:], tolerance - chord)
         cells = np.where(outside & (near >= radius - chord), -1, cells)
-        violated = ((near < radius - chord) | outside) & (interval[:-1] == interval[1:])
-        samples += int(u.size)
-        if not violated.any():
-            continue
-        t = spans[piece] + u * (spans[piece + 1] - spans[piece])
-        flags = np.concatenate([[False], violated, [False]])
-        for first, end in zip(
-            np.flatnonzero(~flags[:-1] & flags[1:]),
-            np.flatnonzero(flags[:-1] & ~flags[1:]),
-            strict=True,
-        ):
-            runs.append((float(t[first]), float(t[end]), int(cells[first:end].max())))
-    merged = _merged(runs)
+        return (near < radius - chord) | outside, cells
+
+    def largest(cells: NDArray[np.int64]) -> int:
+        return int(cells.max())
+
+    merged, samples = coarse.resampled(unsure, chord, fine, largest)
     least = float(distance.min()) if distance.size else math.inf
     if not math.isfinite(least):
-        least = clearance(grid, np.concatenate(coarse))
+        least = clearance(grid, coarse.points)
     return CurveCheck(not merged, samples, merged, 0.0 if merged else least)
+
+
+class _Coarse:
+    """The first level of both checks: each piece sampled so that its polyline stays within
+    ``coarse_chord`` of it (default 1 % of a cell) and its samples at most half a cell apart;
+    :meth:`resampled` is the second."""
+
+    def __init__(
+        self, grid: GridMap, pieces: ArrayLike, breaks: ArrayLike, coarse_chord: float | None
+    ) -> None:
+        self.pieces = np.asarray(pieces, dtype=np.float64)
+        self.breaks = np.asarray(breaks, dtype=np.float64)
+        self.chord = 0.01 * grid.cell_size if coarse_chord is None else coarse_chord
+        polygon = np.linalg.norm(np.diff(self.pieces, axis=-2), axis=-1).sum(axis=-1)
+        self.steps = np.ceil(polygon / (0.5 * grid.cell_size)).astype(np.int64) + 1
+        self.u = [
+            np.linspace(0.0, 1.0, max(dense_sample_count(p, self.chord), int(n)))
+            for p, n in zip(self.pieces, self.steps, strict=True)
+        ]
+        samples = [evaluate(p, u) for p, u in zip(self.pieces, self.u, strict=True)]
+        self.points = np.concatenate(samples)
+        self.starts = np.concatenate([c[:-1] for c in samples])
+        self.ends = np.concatenate([c[1:] for c in samples])
+        self.owner = np.concatenate([np.full(u.size - 1, j) for j, u in enumerate(self.u)])
+        self.left = np.concatenate([u[:-1] for u in self.u])
+        self.right = np.concatenate([u[1:] for u in self.u])
+        self.count = sum(u.size for u in self.u)
+
+    def resampled(
+        self,
+        unsure: NDArray[np.bool_],
+        chord: float,
+        fine: Callable[[FloatArray], tuple[NDArray[np.bool_], NDArray[np.int64]]],
+        cell_of_run: Callable[[NDArray[np.int64]], int],
+    ) -> tuple[list[tuple[float, float, int]], int]:
+        """The ``unsure`` coarse segments re-sampled to a chord error of ``chord`` (and a
+        twentieth of the coarse spacing) and tested by ``fine`` (which segments of the
+        points violate, and the cell each meets): the merged violation runs, in the global
+        parameter, each named by ``cell_of_run`` of its segments' cells, and the samples
+        used in all."""
+        samples = self.count
+        runs: list[tuple[float, float, int]] = []
+        for piece in np.unique(self.owner[unsure]):
+            mine = unsure & (self.owner == piece)
+            points = self.pieces[piece]
+            fine_count = max(dense_sample_count(points, chord), int(20 * self.steps[piece]))
+            lo, hi = self.left[mine], self.right[mine]
+            per = np.maximum(2, np.ceil((hi - lo) * (fine_count - 1)).astype(np.int64) + 1)
+            interval = np.repeat(np.arange(per.size), per)
+            step = np.arange(interval.size) - np.repeat(np.cumsum(per) - per, per)
+            u = lo[interval] + (hi - lo)[interval] * step / (per[interval] - 1)
+            violated, cells = fine(evaluate(points, u))
+            violated &= interval[:-1] == interval[1:]  # no segment joins two separate intervals
+            samples += int(u.size)
+            if not violated.any():
+                continue
+            t = self.breaks[piece] + u * (self.breaks[piece + 1] - self.breaks[piece])
+            flags = np.concatenate([[False], violated, [False]])
+            for first, end in zip(
+                np.flatnonzero(~flags[:-1] & flags[1:]),
+                np.flatnonzero(flags[:-1] & ~flags[1:]),
+                strict=True,
+            ):
+                runs.append((float(t[first]), float(t[end]), cell_of_run(cells[first:end])))
+        return _merged(runs), samples  # runs of neighbouring intervals are one collision
 
 
 def _off_map(grid: GridMap, a: FloatArray, b: FloatArray, margin: float) -> NDArray[np.bool_]:
