@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from planner_core.geometry.bezier import evaluate
-from planner_core.maps.clearance import clearance, point_clearances
+from planner_core.maps.clearance import clearance, nearest_obstacles, point_clearances
 from planner_core.maps.collision import ObstacleField, segment_violations
 from planner_core.maps.curve_check import CurveCheck, check_disc, check_pieces
 from planner_core.maps.grid import GridMap
@@ -117,6 +117,26 @@ def test_point_clearances_match_brute_force(paper_map: GridMap) -> None:
     brute[blocked] = 0.0
     np.testing.assert_allclose(point_clearances(paper_map, points), brute, atol=1e-12)
     assert clearance(paper_map, points) == pytest.approx(brute.min(), abs=1e-12)
+
+
+def test_clearances_inside_a_ring_match_brute_force() -> None:
+    """Near the centre of a round room dozens of wall cells are about as near: more than the
+    nearest centres measured first, so the exact fallback decides."""
+    size, n = 0.1, 41
+    rows, cols = np.mgrid[0:n, 0:n]
+    radius = np.hypot(cols + 0.5 - n / 2, rows + 0.5 - n / 2)
+    ring = GridMap((radius > 15) & (radius < 17), size)
+    points = np.random.default_rng(3).normal(n * size / 2, 0.05, (300, 2))
+    rows, cols = np.nonzero(ring.blocked)
+    low = np.stack([cols * size, rows * size], axis=-1)
+    gap = np.maximum(
+        np.maximum(low[None] - points[:, None], points[:, None] - (low[None] + size)), 0
+    )
+    brute = np.hypot(gap[..., 0], gap[..., 1])
+    np.testing.assert_allclose(point_clearances(ring, points), brute.min(axis=1), atol=1e-12)
+    distance, closest = nearest_obstacles(ring, points, 10.0)
+    np.testing.assert_allclose(distance, brute.min(axis=1), atol=1e-12)
+    np.testing.assert_allclose(np.hypot(*(closest - points).T), distance, atol=1e-12)
 
 
 def test_chain_verdict_maps_violations_to_the_global_parameter(paper_map: GridMap) -> None:

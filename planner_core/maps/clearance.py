@@ -72,10 +72,16 @@ def _nearest_squares(
     distance = gaps[np.arange(len(xy)), pick]
     nearest = np.where(np.isfinite(distance), index[np.arange(len(xy)), pick], -1)
     open_ = found[:, -1] & (centres[:, -1] <= np.minimum(distance, reach) + half_diagonal)
-    for point in np.flatnonzero(open_):  # a dense cluster of boundary cells: rare
-        cells = np.asarray(tree.query_ball_point(xy[point], distance[point] + half_diagonal))
-        band = _square_distance(xy[point], lows[cells], size)
-        distance[point], nearest[point] = band.min(), cells[np.argmin(band)]
+    again = np.flatnonzero(open_)  # a dense cluster of boundary cells: rare
+    if again.size:
+        bands = tree.query_ball_point(xy[again], distance[again] + half_diagonal)
+        counts = np.fromiter(map(len, bands), dtype=np.int64, count=again.size)
+        owners = np.repeat(again, counts)
+        cells = np.concatenate([np.asarray(band, dtype=np.int64) for band in bands])
+        band_gaps = _square_distance(xy[owners], lows[cells], size)
+        order = np.lexsort((band_gaps, owners))  # each point's nearest first
+        first = order[np.concatenate([[True], owners[order][1:] != owners[order][:-1]])]
+        distance[owners[first]], nearest[owners[first]] = band_gaps[first], cells[first]
     far = distance >= reach
     distance[far], nearest[far] = math.inf, -1
     return distance, nearest

@@ -151,6 +151,8 @@ class SmoothnessEnergy:
         components = np.concatenate([d.T for d in self.curvature_nodes.at(points)[1:]])
         start = self._residuals(components).real[:3]
         self.norm = 1.0 / max(float(np.sum(start * start)), FLOOR)
+        # sqrt(B ds / l) at every clearance node
+        self.barrier_root = np.sqrt(self.norm * BARRIER / self.scale * self.clearance_nodes.weights)
 
     def evaluate(self, positions: FloatArray) -> tuple[float, FloatArray, FloatArray]:
         """``E = |r|^2`` at ``positions``, and ``J^T J`` and ``J^T r`` of its residuals ``r``
@@ -187,7 +189,7 @@ class SmoothnessEnergy:
         # beyond the margin adds nothing (the clearance is 1-Lipschitz): only the others are
         # measured
         position = self.clearance_nodes.at(points)[0]
-        moved = np.hypot(*(position - self.positions).T)
+        moved = np.hypot(*(position - self.clearance_points).T)
         near = np.minimum(self.room, self.lookout) - moved < self.margin
         distance = np.full(position.shape[0], math.inf)
         reach = self.offset + self.lookout
@@ -270,16 +272,15 @@ class SmoothnessEnergy:
         norm = np.maximum(np.hypot(away[:, 0], away[:, 1]), 1e-12)
         gradient = away / norm[:, None]
         distance = distance - self.offset
-        self.room, self.away, self.positions = distance, gradient, position
-        root = np.sqrt(self.norm * BARRIER / self.scale * self.clearance_nodes.weights)
+        self.room, self.away, self.clearance_points = distance, gradient, position
         active = distance < self.margin
-        slope = np.where(active, -root / self.margin, 0.0)[:, None] * gradient
+        slope = np.where(active, -self.barrier_root / self.margin, 0.0)[:, None] * gradient
         return self._barrier(distance), slope
 
     def _barrier(self, distance: FloatArray) -> FloatArray:
         """``sqrt(B ds / l) (m - d)_+ / m`` at every clearance node (``d`` beyond the radius)."""
-        root = np.sqrt(self.norm * BARRIER / self.scale * self.clearance_nodes.weights)
-        return np.where(distance < self.margin, root * (self.margin - distance) / self.margin, 0.0)
+        values = self.barrier_root * (self.margin - distance) / self.margin
+        return np.where(distance < self.margin, values, 0.0)
 
     def _layout_jacobian(self, positions: FloatArray) -> FloatArray:
         """``d (x_0, y_0, .., x_{K-1}, y_{K-1}) / d positions``: one to one for the free inner

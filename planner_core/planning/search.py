@@ -22,7 +22,7 @@ from planner_core.planning.refine import refine
 from planner_core.planning.settings import PlanSettings
 from planner_core.planning.verdict import Verdict, judge
 
-__all__ = ["Attempt", "Finish", "Objective", "ReversalPenalty", "objective", "search"]
+__all__ = ["Attempt", "Finish", "ReversalPenalty", "objective", "search"]
 
 FloatArray = NDArray[np.float64]
 
@@ -57,26 +57,12 @@ class Attempt:
         return 1 if self.fallback else 0
 
 
-class Objective:
-    """The search cost of particles of an encoding under cost weights (with the reversal
-    penalty where end conditions hold it)."""
-
-    def __init__(self, encoding: Encoding, cost: PathCost, reversal: ReversalPenalty) -> None:
-        self.encoding = encoding
-        self.cost = cost
-        self.reversal = reversal
-
-    def __call__(self, positions: FloatArray) -> FloatArray:
-        points = self.encoding.control_points(positions)
-        if not self.encoding.layout.constrained:
-            return self.cost(points)
-        return self.cost(points) + self.reversal(points)
-
-
 def objective(
     encoding: Encoding, samples: int, settings: PlanSettings, grid: GridMap, weights: CostWeights
-) -> Objective:
-    """The :class:`Objective` of ``encoding`` under ``weights`` on ``grid``."""
+) -> Callable[[FloatArray], FloatArray]:
+    """The search cost of particles of ``encoding`` under ``weights`` (with the reversal
+    penalty where end conditions hold it)."""
+    ratio = weights.penalty_ratio
     cost = PathCost(
         grid,
         encoding.sampled(samples),
@@ -86,14 +72,21 @@ def objective(
         np.float32 if settings.search_precision == "single" else np.float64,
         settings.curvature_limit,
     )
-    penalty = (weights.penalty_ratio - 1.0) * settings.weights.length
-    return Objective(encoding, cost, ReversalPenalty(cost.curve, penalty))
+    reversal = ReversalPenalty(cost.curve, (ratio - 1.0) * settings.weights.length)
+
+    def objective(positions: FloatArray) -> FloatArray:
+        points = encoding.control_points(positions)
+        if not encoding.layout.constrained:
+            return cost(points)
+        return cost(points) + reversal(points)
+
+    return objective
 
 
 def keeps_shape(refined: CurveProfile, searched: CurveProfile) -> bool:
     """Whether a refined curve keeps the swarm curve's shape where the refinement's energy
     does not look: at most ``REFINED_LENGTH_RATIO`` times as long, and its largest
-    ``|dkappa/ds|`` at most ``REFINED_SPIKE_RATIO`` times the swarm curve's (on 40 real-map
+    ``|dkappa/ds|`` at most ``REFINED_SPIKE_RATIO`` times the swarm curve's (on 20 real-map
     pairs, without these, one refined curve grew 23 % longer and another had a spike of
     ``|dkappa/dt|`` 910 where the swarm's peaked at 3.7)."""
     longer = refined.s[-1] > REFINED_LENGTH_RATIO * searched.s[-1]
@@ -117,7 +110,7 @@ class Finish(Protocol):
 
 def search(
     encoding: Encoding,
-    objective: Objective,
+    objective: Callable[[FloatArray], FloatArray],
     initial: FloatArray | None,
     settings: PlanSettings,
     grid: GridMap,
