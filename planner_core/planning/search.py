@@ -18,6 +18,7 @@ from planner_core.geometry.curves import (
 from planner_core.maps.grid import GridMap
 from planner_core.optimize import IterationInfo, OptimizeResult, minimize
 from planner_core.planning.cost import CostWeights, PathCost
+from planner_core.planning.peaks import PEAK_ITERATIONS, lower_peaks
 from planner_core.planning.refine import refine
 from planner_core.planning.settings import PlanSettings
 from planner_core.planning.verdict import Verdict, judge
@@ -101,6 +102,9 @@ class Finish(Protocol):
     refines: bool
     """Whether the smoothness refinement (:mod:`planner_core.planning.refine`) follows."""
 
+    lowers_peaks: bool
+    """Whether Eq. 10's peaks are lowered after the polish (:mod:`planner_core.planning.peaks`)."""
+
     def polish(
         self, encoding: Encoding, positions: FloatArray, cost: Callable[[FloatArray], FloatArray]
     ) -> FloatArray:
@@ -139,6 +143,18 @@ def search(
         initial_positions=initial,
     )
     polished = result.x if finish is None else finish.polish(encoding, result.x, objective)
+    if finish is not None and finish.lowers_peaks and settings.refine_iterations > 0:
+        polished = lower_peaks(
+            encoding,
+            polished,
+            grid,
+            settings.weights,
+            settings.clearance_for(grid),
+            settings.curvature_derivative,
+            settings.curvature_limit,
+            objective,
+            PEAK_ITERATIONS,
+        )
     searched = judge(grid, encoding, polished, settings)
     if (
         finish is not None

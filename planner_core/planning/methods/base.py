@@ -128,6 +128,8 @@ class CurveMethod(ABC):
     follows_route = False
     refines = True
     """Whether the smoothness refinement follows the swarm (planning/refine.py)."""
+    lowers_peaks = False
+    """Whether Eq. 10's peaks are lowered after the swarm (planning/peaks.py)."""
     default_bending = 0.0
     """``wb`` of the cost's bending term where the request leaves it unset (0: Eq. 10)."""
     default_curvature_variation = 0.0

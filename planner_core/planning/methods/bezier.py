@@ -35,6 +35,7 @@ class BezierMethod(WayPointMethod):
 
     name = "bezier"
     encoding_type = BezierCurve
+    lowers_peaks = True
 
     def check(self, settings: PlanSettings) -> None:
         """The curve needs an inner control point for each scalar the end conditions fix."""

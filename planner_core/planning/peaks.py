@@ -1,0 +1,238 @@
+"""The single curve's peaks lowered after the swarm: Eq. 10 in its epigraph form, solved
+locally by SLSQP (``docs/design.md``, "The peaks").
+
+Eq. 10 scores the largest ``|kappa|`` and ``|dkappa|``; where two samples share a peak the
+cost has a kink, which a swarm (or a simplex) settles near but not on. With ``a`` and ``b``
+standing for the two peaks' weighted costs the problem is smooth:
+
+    minimise  w1 L(x) + a + b
+    such that ck |kappa_i(x)| <= a,  cd |dkappa_i(x)| <= b,  d_i(x) >= margin
+
+with ``ck`` and ``cd`` Eq. 10's weights of the two peaks (``a`` at most ``ck`` times the
+curvature limit when one is set) and ``d_i`` the exact distance of sample ``i`` to the
+nearest blocked cell or the map's edge. Of the search's samples, the constraints hold at
+the ``ROWS`` with the highest ``|kappa|``, the ``ROWS`` with the highest ``|dkappa|`` and the
+``ROWS`` nearest an obstacle, chosen afresh each round (``ROUNDS``). The curvature rows come
+from one batched evaluation of the particle and its forward steps; the clearance's gradient
+is the unit vector from the nearest obstacle point. The result is a proposal: it is kept
+only where the search's own cost at every sample (penalty included) is lower, and the exact
+verdict judges it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import minimize
+
+from planner_core.geometry.curves import Encoding
+from planner_core.geometry.smoothness import sign_changes
+from planner_core.maps.clearance import nearest_obstacles
+from planner_core.maps.grid import GridMap
+from planner_core.planning.cost import CostWeights
+
+__all__ = ["PEAK_ITERATIONS", "PEAK_SAMPLES", "ROUNDS", "ROWS", "lower_peaks"]
+
+FloatArray = NDArray[np.float64]
+
+PEAK_SAMPLES = 256
+ROWS = 24
+ROUNDS = 2
+PEAK_ITERATIONS = 6
+WINDOW = 8
+REACH_CELLS = 4.0
+SLACK_CELLS = 1e-3
+STEP = 1e-6
+_INWARD = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
+
+
+@dataclass(frozen=True)
+class _Terms:
+    """A curve's length and, at the chosen samples, its weighted ``|kappa|`` and
+    ``|dkappa|`` and clearance, with their gradients in the particle (``(rows, n)``)."""
+
+    length: float
+    kappa: FloatArray
+    dkappa: FloatArray
+    clearance: FloatArray
+    d_length: FloatArray
+    d_kappa: FloatArray
+    d_dkappa: FloatArray
+    d_clearance: FloatArray
+
+
+class _Epigraph:
+    """The terms of the epigraph problem at particles, each particle evaluated once."""
+
+    def __init__(
+        self, encoding: Encoding, grid: GridMap, margin: float, derivative: str, peaks: FloatArray
+    ) -> None:
+        self.encoding = encoding
+        self.grid = grid
+        self.margin = margin
+        self.derivative = derivative
+        self.peaks = peaks
+        self.curve = encoding.sampled(PEAK_SAMPLES)
+        self.reach = margin + REACH_CELLS * grid.cell_size
+        self.near = np.arange(0)
+        self.normal = np.zeros((0, 2))
+        self.offset = np.zeros(0)
+        self._at: FloatArray | None = None
+        self._terms: _Terms | None = None
+
+    def select(self, x: FloatArray) -> None:
+        """Constrain the clearance at the ``ROWS`` samples of ``x`` nearest an obstacle, each
+        by the half-plane through its nearest obstacle point facing it (the distance to that
+        point is at least the distance to the half-plane, so the constraint is safe)."""
+        points = self.curve.matrix[: self.curve.samples] @ self.encoding.control_points(x)
+        clearance, normal = self._clearance(points)
+        self.near = np.argsort(clearance)[:ROWS]
+        self.normal = normal[self.near]
+        self.offset = clearance[self.near] - np.sum(self.normal * points[self.near], axis=1)
+        self._at = None
+
+    def terms(self, x: FloatArray) -> _Terms:
+        """The :class:`_Terms` of particle ``x`` (forward differences, in one batch)."""
+        if self._terms is not None and self._at is not None and np.array_equal(x, self._at):
+            return self._terms
+        n = x.size
+        steps = STEP * np.maximum(1.0, np.abs(x))
+        points = self.encoding.control_points(np.vstack([x, x + np.diag(steps)]))
+        d = (self.curve.matrix @ points).reshape(n + 1, 4, self.curve.samples, 2)
+        p0, p1, p2, p3 = d[:, 0], d[:, 1], d[:, 2], d[:, 3]
+        speed_sq = p1[..., 0] ** 2 + p1[..., 1] ** 2
+        rate = np.sqrt(speed_sq)
+        length = rate @ self.curve.weights
+        cross12 = p1[..., 0] * p2[..., 1] - p1[..., 1] * p2[..., 0]
+        cross13 = p1[..., 0] * p3[..., 1] - p1[..., 1] * p3[..., 0]
+        dot12 = p1[..., 0] * p2[..., 0] + p1[..., 1] * p2[..., 1]
+        kappa = np.abs(cross12 / (speed_sq * rate))
+        dkappa = np.abs((cross13 * speed_sq - 3.0 * cross12 * dot12) / (speed_sq**2 * rate))
+        if self.derivative == "ds":
+            dkappa = dkappa / rate
+        kappa, dkappa = self.peaks[0] * kappa, self.peaks[1] * dkappa
+        near, steepest = self.near, [_window_peaks(kappa[0]), _window_peaks(dkappa[0])]
+        clearance = np.sum(self.normal * p0[0, near], axis=1) + self.offset
+        moved = (p0[1:, near] - p0[0, near]) / steps[:, None, None]  # dP_i / dx_j
+
+        def slope(values: FloatArray, pick: FloatArray) -> FloatArray:
+            return ((values[1:, pick] - values[0, pick]) / steps[:, None]).T
+
+        self._at = x.copy()
+        self._terms = _Terms(
+            length=float(length[0]),
+            kappa=kappa[0, steepest[0]],
+            dkappa=dkappa[0, steepest[1]],
+            clearance=clearance,
+            d_length=(length[1:] - length[0]) / steps,
+            d_kappa=slope(kappa, steepest[0]),
+            d_dkappa=slope(dkappa, steepest[1]),
+            d_clearance=np.einsum("sc,jsc->sj", self.normal, moved),
+        )
+        return self._terms
+
+    def rows_at(self, z: FloatArray) -> FloatArray:
+        """The constraints at ``z = (x, a, b)``, each >= 0 where it holds."""
+        n = z.size - 2
+        terms = self.terms(z[:n])
+        return np.concatenate(
+            [z[n] - terms.kappa, z[n + 1] - terms.dkappa, terms.clearance - self.margin]
+        )
+
+    def jacobian_at(self, z: FloatArray) -> FloatArray:
+        """The constraints' Jacobian at ``z``."""
+        terms = self.terms(z[: z.size - 2])
+        rows = [terms.d_kappa.shape[0], terms.d_dkappa.shape[0], terms.d_clearance.shape[0]]
+        ends = np.zeros((sum(rows), 2))
+        ends[: rows[0], 0] = 1.0
+        ends[rows[0] : rows[0] + rows[1], 1] = 1.0
+        slopes = np.vstack([-terms.d_kappa, -terms.d_dkappa, terms.d_clearance])
+        return np.hstack([slopes, ends])
+
+    def _clearance(self, points: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Each point's distance to the nearest blocked cell or the map's edge (capped at
+        ``reach``) and that distance's gradient (a unit vector, 0 beyond the cap)."""
+        distance, closest = nearest_obstacles(self.grid, points, self.reach)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            normal = (points - closest) / distance[:, None]
+        normal[~np.isfinite(distance) | (distance == 0.0)] = 0.0
+        x_min, x_max, y_min, y_max = self.grid.extent
+        edges = np.stack(
+            [points[:, 0] - x_min, x_max - points[:, 0], points[:, 1] - y_min, y_max - points[:, 1]]
+        )
+        side = np.argmin(edges, axis=0)
+        edge = edges[side, np.arange(points.shape[0])]
+        nearer = edge < distance
+        distance = np.where(nearer, edge, distance)
+        normal[nearer] = _INWARD[side[nearer]]
+        normal[distance >= self.reach] = 0.0
+        return np.minimum(distance, self.reach), normal
+
+
+def _window_peaks(values: FloatArray) -> FloatArray:
+    """The index of the largest of each ``WINDOW`` consecutive values."""
+    windows = values.reshape(-1, WINDOW)
+    return np.arange(windows.shape[0]) * WINDOW + np.argmax(windows, axis=1)
+
+
+def _turns(encoding: Encoding, positions: FloatArray) -> int:
+    """How often the particle's curve changes its turning direction."""
+    profile = encoding.profile(encoding.control_points(positions), PEAK_SAMPLES)
+    return sign_changes(profile.s, profile.curvature)
+
+
+def lower_peaks(
+    encoding: Encoding,
+    positions: FloatArray,
+    grid: GridMap,
+    weights: CostWeights,
+    margin: float,
+    derivative: str,
+    curvature_limit: float | None,
+    cost: Callable[[FloatArray], FloatArray],
+    iterations: int,
+) -> FloatArray:
+    """``positions`` with Eq. 10's peaks, length and clearance traded by SLSQP on the
+    epigraph form (module docstring), at most ``iterations`` iterations a round;
+    ``positions`` unchanged unless the result lowers ``cost``."""
+    scale = weights.scale_for(grid)
+    peaks = np.array(
+        [
+            weights.curvature * scale**2,
+            weights.curvature_derivative * scale ** (3 if derivative == "ds" else 2),
+        ]
+    )
+    # the search's test, in float32, may call a sample exactly at the margin bad
+    margin = margin + SLACK_CELLS * grid.cell_size
+    epigraph = _Epigraph(encoding, grid, margin, derivative, peaks)
+    top = None if curvature_limit is None else peaks[0] * curvature_limit
+    bounds = [*map(tuple, encoding.bounds), (0.0, top), (0.0, None)]
+    n = positions.size
+    x = positions
+    turns = _turns(encoding, x)
+    for _ in range(ROUNDS):
+        epigraph.select(x)
+        terms = epigraph.terms(x)
+        start = np.concatenate([x, [terms.kappa.max(), terms.dkappa.max()]])
+        if top is not None:
+            start[n] = min(start[n], top)
+        solved = minimize(
+            lambda z: weights.length * epigraph.terms(z[:n]).length + z[n] + z[n + 1],
+            start,
+            jac=lambda z: np.concatenate([weights.length * epigraph.terms(z[:n]).d_length, [1, 1]]),
+            method="SLSQP",
+            bounds=bounds,
+            constraints=[{"type": "ineq", "fun": epigraph.rows_at, "jac": epigraph.jacobian_at}],
+            options={"maxiter": iterations, "ftol": 1e-6},
+        )
+        proposal = np.clip(solved.x[:n], encoding.bounds[:, 0], encoding.bounds[:, 1])
+        if not np.all(np.isfinite(proposal)):
+            break
+        scores = cost(np.stack([x, proposal]))
+        if not scores[1] < scores[0] or _turns(encoding, proposal) > turns:
+            break
+        x = proposal
+    return x
