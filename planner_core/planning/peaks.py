@@ -28,7 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import minimize
 
-from planner_core.geometry.curves import Encoding
+from planner_core.geometry.curves import Encoding, SampledCurve
 from planner_core.geometry.smoothness import sign_changes
 from planner_core.maps.clearance import nearest_obstacles
 from planner_core.maps.grid import GridMap
@@ -94,15 +94,22 @@ class _Epigraph:
         self.offset = clearance[self.near] - np.sum(self.normal * points[self.near], axis=1)
         self._at = None
 
-    def terms(self, x: FloatArray) -> _Terms:
-        """The :class:`_Terms` of particle ``x`` (forward differences, in one batch)."""
-        if self._terms is not None and self._at is not None and np.array_equal(x, self._at):
-            return self._terms
-        n = x.size
-        steps = STEP * np.maximum(1.0, np.abs(x))
-        points = self.encoding.control_points(np.vstack([x, x + np.diag(steps)]))
-        d = (self.curve.matrix @ points).reshape(n + 1, 4, self.curve.samples, 2)
-        p0, p1, p2, p3 = d[:, 0], d[:, 1], d[:, 2], d[:, 3]
+    def terms(self, x: FloatArray, slopes: bool = False) -> _Terms:
+        """The :class:`_Terms` of particle ``x``; with ``slopes`` their gradients too (forward
+        differences, all in one batch; without, the gradients are empty)."""
+        cached = self._terms
+        fresh = cached is not None and self._at is not None and np.array_equal(x, self._at)
+        if fresh and cached is not None and (not slopes or cached.d_length.size):
+            return cached
+        steps = STEP * np.maximum(1.0, np.abs(x)) if slopes else np.zeros(0)
+        particles = np.vstack([x, x + np.diag(steps)]) if slopes else x[None]
+        points = self.encoding.control_points(particles)
+        m = self.curve.samples
+        count = len(points)
+        d = (self.curve.matrix @ points.transpose(1, 0, 2).reshape(-1, 2 * count)).reshape(
+            4, m, count, 2
+        )
+        p0, p1, p2, p3 = (d[order].transpose(1, 0, 2) for order in range(4))
         speed_sq = p1[..., 0] ** 2 + p1[..., 1] ** 2
         rate = np.sqrt(speed_sq)
         length = rate @ self.curve.weights
@@ -144,7 +151,7 @@ class _Epigraph:
 
     def jacobian_at(self, z: FloatArray) -> FloatArray:
         """The constraints' Jacobian at ``z``."""
-        terms = self.terms(z[: z.size - 2])
+        terms = self.terms(z[: z.size - 2], slopes=True)
         rows = [terms.d_kappa.shape[0], terms.d_dkappa.shape[0], terms.d_clearance.shape[0]]
         ends = np.zeros((sum(rows), 2))
         ends[: rows[0], 0] = 1.0
@@ -178,10 +185,14 @@ def _window_peaks(values: FloatArray) -> FloatArray:
     return np.arange(windows.shape[0]) * WINDOW + np.argmax(windows, axis=1)
 
 
-def _turns(encoding: Encoding, positions: FloatArray) -> int:
-    """How often the particle's curve changes its turning direction."""
-    profile = encoding.profile(encoding.control_points(positions), PEAK_SAMPLES)
-    return sign_changes(profile.s, profile.curvature)
+def _turns(curve: SampledCurve, encoding: Encoding, positions: FloatArray) -> int:
+    """How often the particle's curve changes its turning direction (at ``curve``'s samples)."""
+    m = curve.samples
+    first, second = np.split(curve.matrix[m : 3 * m] @ encoding.control_points(positions), 2)
+    speed = np.hypot(first[:, 0], first[:, 1])
+    kappa = (first[:, 0] * second[:, 1] - first[:, 1] * second[:, 0]) / speed**3
+    s = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(curve.t))])
+    return sign_changes(s, kappa)
 
 
 def lower_peaks(
@@ -212,7 +223,7 @@ def lower_peaks(
     bounds = [*map(tuple, encoding.bounds), (0.0, top), (0.0, None)]
     n = positions.size
     x = positions
-    turns = _turns(encoding, x)
+    turns = _turns(epigraph.curve, encoding, x)
     for _ in range(ROUNDS):
         epigraph.select(x)
         terms = epigraph.terms(x)
@@ -222,7 +233,9 @@ def lower_peaks(
         solved = minimize(
             lambda z: weights.length * epigraph.terms(z[:n]).length + z[n] + z[n + 1],
             start,
-            jac=lambda z: np.concatenate([weights.length * epigraph.terms(z[:n]).d_length, [1, 1]]),
+            jac=lambda z: np.concatenate(
+                [weights.length * epigraph.terms(z[:n], slopes=True).d_length, [1, 1]]
+            ),
             method="SLSQP",
             bounds=bounds,
             constraints=[{"type": "ineq", "fun": epigraph.rows_at, "jac": epigraph.jacobian_at}],
@@ -232,7 +245,7 @@ def lower_peaks(
         if not np.all(np.isfinite(proposal)):
             break
         scores = cost(np.stack([x, proposal]))
-        if not scores[1] < scores[0] or _turns(encoding, proposal) > turns:
+        if not scores[1] < scores[0] or _turns(epigraph.curve, encoding, proposal) > turns:
             break
         x = proposal
     return x
