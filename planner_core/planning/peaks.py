@@ -46,6 +46,7 @@ WINDOW = 8
 REACH_CELLS = 4.0
 SLACK_CELLS = 1e-3
 STEP = 1e-6
+FTOL = 1e-6
 _INWARD = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
 
 
@@ -101,7 +102,7 @@ class _Epigraph:
         fresh = cached is not None and self._at is not None and np.array_equal(x, self._at)
         if fresh and cached is not None and (not slopes or cached.d_length.size):
             return cached
-        steps = STEP * np.maximum(1.0, np.abs(x)) if slopes else np.zeros(0)
+        steps = STEP * np.maximum(self.grid.cell_size, np.abs(x)) if slopes else np.zeros(0)
         particles = np.vstack([x, x + np.diag(steps)]) if slopes else x[None]
         points = self.encoding.control_points(particles)
         m = self.curve.samples
@@ -221,7 +222,7 @@ def lower_peaks(
     epigraph = _Epigraph(encoding, grid, margin, derivative, peaks)
     top = None if curvature_limit is None else peaks[0] * curvature_limit
     bounds = [*map(tuple, encoding.bounds), (0.0, top), (0.0, None)]
-    n = positions.size
+    n, unit = positions.size, grid.cell_size
     x = positions
     turns = _turns(epigraph.curve, encoding, x)
     for _ in range(ROUNDS):
@@ -230,18 +231,26 @@ def lower_peaks(
         start = np.concatenate([x, [terms.kappa.max(), terms.dkappa.max()]])
         if top is not None:
             start[n] = min(start[n], top)
+        # SLSQP's own steps and tolerances are in cells and J per cell: the same plan on
+        # the same map in another unit is the same (a power of two apart, bit for bit)
         solved = minimize(
-            lambda z: weights.length * epigraph.terms(z[:n]).length + z[n] + z[n + 1],
-            start,
-            jac=lambda z: np.concatenate(
-                [weights.length * epigraph.terms(z[:n], slopes=True).d_length, [1, 1]]
+            lambda w: weights.length * epigraph.terms(w[:n] * unit).length / unit + w[n] + w[n + 1],
+            start / unit,
+            jac=lambda w: np.concatenate(
+                [weights.length * epigraph.terms(w[:n] * unit, slopes=True).d_length, [1, 1]]
             ),
             method="SLSQP",
-            bounds=bounds,
-            constraints=[{"type": "ineq", "fun": epigraph.rows_at, "jac": epigraph.jacobian_at}],
-            options={"maxiter": iterations, "ftol": 1e-6},
+            bounds=[(low / unit, None if high is None else high / unit) for low, high in bounds],
+            constraints=[
+                {
+                    "type": "ineq",
+                    "fun": lambda w: epigraph.rows_at(w * unit) / unit,
+                    "jac": lambda w: epigraph.jacobian_at(w * unit),
+                }
+            ],
+            options={"maxiter": iterations, "ftol": FTOL},
         )
-        proposal = np.clip(solved.x[:n], encoding.bounds[:, 0], encoding.bounds[:, 1])
+        proposal = np.clip(solved.x[:n] * unit, encoding.bounds[:, 0], encoding.bounds[:, 1])
         if not np.all(np.isfinite(proposal)):
             break
         scores = cost(np.stack([x, proposal]))
