@@ -47,6 +47,7 @@ REACH_CELLS = 4.0
 SLACK_CELLS = 1e-3
 STEP = 1e-6
 FTOL = 1e-6
+BACKTRACK = np.array([1.0, 0.5, 0.25])
 _INWARD = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
 
 
@@ -253,8 +254,16 @@ def lower_peaks(
         proposal = np.clip(solved.x[:n] * unit, encoding.bounds[:, 0], encoding.bounds[:, 1])
         if not np.all(np.isfinite(proposal)):
             break
-        scores = cost(np.stack([x, proposal]))
-        if not scores[1] < scores[0] or _turns(epigraph.curve, encoding, proposal) > turns:
+        # the step, or part of it where the whole one adds a turn (a lobe where the
+        # flattened curvature crosses zero) or raises the search's cost
+        trials = x + BACKTRACK[:, None] * (proposal - x)
+        scores = cost(np.vstack([x, trials]))
+        kept = [
+            trial
+            for trial, score in zip(trials, scores[1:], strict=True)
+            if score < scores[0] and _turns(epigraph.curve, encoding, trial) <= turns
+        ]
+        if not kept:
             break
-        x = proposal
+        x = kept[0]
     return x
