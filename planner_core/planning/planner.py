@@ -435,7 +435,7 @@ def _attempt(
         initial,
         settings,
         context.grid,
-        settings.iterations,
+        method.swarm_iterations(settings),
         method.algorithm(settings),
         rng,
         relay,

@@ -156,6 +156,10 @@ class CurveMethod(ABC):
         """An acceptable curve is the plan's."""
         return True
 
+    def swarm_iterations(self, settings: PlanSettings) -> int:
+        """The iterations of each attempt's swarm."""
+        return settings.iterations
+
     def algorithm(self, settings: PlanSettings) -> str:
         """The algorithm this method's attempts use."""
         return settings.algorithm if settings.algorithm is not None else self.default_algorithm

@@ -14,7 +14,9 @@ from planner_core.planning.methods.waypoint import WAYPOINT_SEARCH_SAMPLES, WayP
 from planner_core.planning.search import Attempt
 from planner_core.planning.settings import PlanningError, PlanSettings
 
-__all__ = ["BezierMethod"]
+__all__ = ["PEAK_SWARM_SHARE", "BezierMethod"]
+
+PEAK_SWARM_SHARE = 0.8
 
 FloatArray = NDArray[np.float64]
 
@@ -46,6 +48,15 @@ class BezierMethod(WayPointMethod):
                 f"fix {fixed} inner control points; got {settings.control_point_count}",
                 "control_point_count",
             )
+
+    def swarm_iterations(self, settings: PlanSettings) -> int:
+        """``PEAK_SWARM_SHARE`` of ``iterations`` where Eq. 10's peaks are lowered after the
+        swarm (``refine_iterations > 0``; all of them in paper mode): the swarm's last
+        iterations only fine-tune the peaks, which the SLSQP polish does better (paper map,
+        seeds 1..20: median J 457.9 and 643.1 after 100 iterations, 454.0 and 643.2 after 80)."""
+        if settings.refine_iterations > 0:
+            return max(1, round(PEAK_SWARM_SHARE * settings.iterations))
+        return settings.iterations
 
     def search_size(self, settings: PlanSettings) -> int:
         return settings.search_samples or WAYPOINT_SEARCH_SAMPLES
