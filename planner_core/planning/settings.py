@@ -45,7 +45,8 @@ class PlanSettings:
         control_point_count: n + 1 of the single Bezier curve's first attempt (paper: 7).
         waypoints: way points of the cubic-segments method.
         max_pieces: most quintic pieces of a composite curve.
-        swarm_size, iterations: S and kmax (paper: 50 and 100).
+        swarm_size, iterations: S and kmax (paper: 50 and 100; the single Bezier curve runs 80 %
+            of kmax where its peaks are lowered after the swarm, see ``refine_iterations``).
         algorithm: registry name; None means ``improved_pso`` (``mdpso`` for cubic segments).
         algorithm_options: overrides of the algorithm's default options.
         weights: Eq. 10 weights, the penalty ratio, the length scale (paper: 1, 10000, 1000,
@@ -91,7 +92,10 @@ class PlanSettings:
         replan_iterations: iterations of the swarm that repairs a continued curve where
             its remaining part, moved to the new start, collides.
         refine_iterations: most steps of the deterministic refinement of each attempt's best
-            curve (:mod:`planner_core.planning.refine`); 0 leaves the swarm's curve as it is.
+            curve (:mod:`planner_core.planning.refine`); 0 leaves the swarm's curve as it is,
+            and also switches off the single Bezier curve's lowering of Eq. 10's peaks
+            (:mod:`planner_core.planning.peaks`), before which its swarm runs 80 % of
+            ``iterations``.
         path_resolution: arc length between the result's poses (None: the map's cell size).
         frame_id: the frame the result's coordinates are in (the ROS output's header).
     """

@@ -1,0 +1,110 @@
+"""Eq. 10's peaks lowered after the single curve's swarm (planner_core.planning.peaks)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from planner_core.geometry.smoothness import sign_changes
+from planner_core.maps import BUILTIN_MAPS, GridMap
+from planner_core.maps.clearance import point_clearances
+from planner_core.planning import PlanSettings, plan
+from planner_core.planning.cost import PathCost
+from planner_core.planning.peaks import PEAK_ITERATIONS, PEAK_SAMPLES, _Epigraph, lower_peaks
+from planner_core.planning.planner import first_encoding
+from planner_core.planning.search import objective
+from planner_core.planning.verdict import judge
+
+CASES = BUILTIN_MAPS["paper_fig3"].cases
+SWARM_ONLY = PlanSettings(method="bezier", refine_iterations=0, max_attempts=1)
+
+
+def _swarm_curve(grid: GridMap, case: str, seed: int):  # type: ignore[no-untyped-def]
+    """The swarm's best 7-point curve (no polish) with its encoding and search cost."""
+    start, goal = CASES[case]
+    settings = PlanSettings(**{**SWARM_ONLY.__dict__, "seed": seed})
+    result = plan(grid, start, goal, settings)
+    encoding = first_encoding(grid, start, goal, settings)
+    assert encoding is not None
+    cost = objective(encoding, PEAK_SAMPLES, settings, grid, settings.weights)
+    return encoding, encoding.positions(result.control_points), cost, settings
+
+
+@pytest.mark.parametrize(("case", "seed"), [("I", 1), ("I", 4), ("II", 2), ("II", 7)])
+def test_lowered_peaks_lower_eq10_and_stay_feasible(
+    paper_map: GridMap, case: str, seed: int
+) -> None:
+    """From the swarm's best, a lower J by Eq. 10 (at the result's 1001 samples, penalty by
+    Definition 1), a curve the exact verdict still accepts, and no turn added."""
+    encoding, swarm, cost, settings = _swarm_curve(paper_map, case, seed)
+    lowered = lower_peaks(
+        encoding,
+        swarm,
+        paper_map,
+        settings.weights,
+        settings.clearance_for(paper_map),
+        "dt",
+        None,
+        cost,
+        PEAK_ITERATIONS,
+    )
+    eq10 = PathCost(paper_map, encoding.sampled(1001), settings.weights, 0.0, "dt")
+    before, after = eq10(encoding.control_points(np.stack([swarm, lowered])))
+    assert after < before - 1.0
+    assert judge(paper_map, encoding, lowered, settings).acceptable
+    turns = []
+    for particle in (swarm, lowered):
+        profile = encoding.profile(encoding.control_points(particle), 1001)
+        turns.append(sign_changes(profile.s, profile.curvature))
+    assert turns[1] <= turns[0]
+
+
+def test_a_curve_the_polish_cannot_improve_is_returned_as_it_is(paper_map: GridMap) -> None:
+    """A cost that nothing lowers (every proposal scores higher) leaves the particle alone."""
+    encoding, swarm, _, settings = _swarm_curve(paper_map, "I", 1)
+
+    def stubborn(particles: np.ndarray) -> np.ndarray:
+        return np.where(np.all(particles == swarm, axis=-1), 0.0, 1.0)
+
+    lowered = lower_peaks(
+        encoding, swarm, paper_map, settings.weights, 0.5, "dt", None, stubborn, PEAK_ITERATIONS
+    )
+    np.testing.assert_array_equal(lowered, swarm)
+
+
+def test_the_half_planes_never_claim_more_clearance_than_a_convex_obstacle_gives() -> None:
+    """Each constrained sample's clearance is its distance to the half-plane through its
+    nearest obstacle point, facing it: beside one convex obstacle (a rectangle of cells, the
+    map's edges far away), for curves moved up to two cells every way, never more than the
+    exact distance."""
+    blocked = np.zeros((30, 30), dtype=bool)
+    blocked[12:17, 11:19] = True
+    grid = GridMap(blocked, 10.0)
+    start, goal = (75.0, 75.0), (225.0, 225.0)
+    settings = PlanSettings(**{**SWARM_ONLY.__dict__, "seed": 1})
+    result = plan(grid, start, goal, settings)
+    encoding = first_encoding(grid, start, goal, settings)
+    assert encoding is not None and result.feasible
+    swarm = encoding.positions(result.control_points)
+    epigraph = _Epigraph(encoding, grid, 0.5, "dt", np.array([1e4, 1e3]))
+    epigraph.select(swarm)
+    rows = epigraph.curve.matrix[: epigraph.curve.samples][epigraph.near]
+
+    at_start = point_clearances(grid, rows @ result.control_points)
+    assert epigraph.terms(swarm).clearance == pytest.approx(at_start, abs=1e-9)
+    assert at_start.max() < 30.0  # the samples nearest the obstacle, not the edges
+    rng = np.random.default_rng(0)
+    for particle in swarm + rng.uniform(-20.0, 20.0, (200, swarm.size)):
+        claimed = epigraph.terms(particle).clearance
+        exact = point_clearances(grid, rows @ encoding.control_points(particle))
+        assert np.all(claimed <= exact + 1e-9)
+
+
+def test_paper_mode_leaves_the_swarm_curve_alone(paper_map: GridMap) -> None:
+    """Paper mode (refine_iterations 0) runs the full swarm and no polish: its curve is the
+    swarm's best as it was."""
+    start, goal = CASES["I"]
+    settings = PlanSettings.paper(seed=2, iterations=30)
+    result = plan(paper_map, start, goal, settings)
+    assert result.iterations == 30
+    assert result.cost["total"] == pytest.approx(result.history[-1], rel=1e-9)
