@@ -109,8 +109,10 @@ def _run_plan(task: Task, report: _Reporter, grids: WorkerGrids, load: GridSourc
     if grid is None:
         return Outcome("failed", error=f"map {spec.map_id} is no longer stored")
     settings = spec.settings
+    budget = [settings.iterations]  # the last swarm's iterations (the single curve's: 80 %)
 
     def callback(progress: PlanProgress) -> bool:
+        budget[0] = progress.iterations
         return report(
             {
                 "iteration": progress.iteration,
@@ -131,7 +133,7 @@ def _run_plan(task: Task, report: _Reporter, grids: WorkerGrids, load: GridSourc
     report(
         {
             "iteration": result.iterations,
-            "iterations": settings.iterations,
+            "iterations": budget[0],
             "best_cost": result.cost["total"],
             "attempt": len(result.attempts),
             "attempts": settings.max_attempts,
