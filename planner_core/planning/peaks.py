@@ -9,14 +9,15 @@ standing for the two peaks' weighted costs the problem is smooth:
     such that ck |kappa_i(x)| <= a,  cd |dkappa_i(x)| <= b,  d_i(x) >= margin
 
 with ``ck`` and ``cd`` Eq. 10's weights of the two peaks (``a`` at most ``ck`` times the
-curvature limit when one is set) and ``d_i`` the exact distance of sample ``i`` to the
-nearest blocked cell or the map's edge. Of the search's samples, the constraints hold at
-the ``ROWS`` with the highest ``|kappa|``, the ``ROWS`` with the highest ``|dkappa|`` and the
-``ROWS`` nearest an obstacle, chosen afresh each round (``ROUNDS``). The curvature rows come
-from one batched evaluation of the particle and its forward steps; the clearance's gradient
-is the unit vector from the nearest obstacle point. The result is a proposal: it is kept
-only where the search's own cost at every sample (penalty included) is lower, and the exact
-verdict judges it.
+curvature limit when one is set) and ``d_i`` the distance of sample ``i`` to the nearest
+blocked cell or the map's edge. At the search's ``PEAK_SAMPLES`` samples: the curvature
+rows are the largest ``|kappa|`` and ``|dkappa|`` of each ``WINDOW`` consecutive samples, the
+clearance is held at the ``ROWS`` samples nearest an obstacle, each by the half-plane
+through its nearest obstacle point facing it (chosen afresh each of the ``ROUNDS`` rounds).
+Gradients are forward differences of one batched evaluation of the particle and its steps;
+SLSQP works in cells and J per cell. A round's step (or ``BACKTRACK`` parts of it) is kept
+only where the search's own cost at every sample (penalty included) is lower and the curve
+changes its turning direction no more often; the exact verdict then judges it.
 """
 
 from __future__ import annotations
