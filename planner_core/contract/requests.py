@@ -317,7 +317,13 @@ class OptimizerOptions(Strict):
         None, description="default improved_pso (mdpso for cubic segments)"
     )
     swarm_size: int = Field(50, ge=2, le=10_000)
-    iterations: int = Field(100, ge=1, le=1_000_000)
+    iterations: int = Field(
+        100,
+        ge=1,
+        le=1_000_000,
+        description="kmax of each attempt's swarm; the single Bezier curve's swarm runs 80 % of "
+        "it where Eq. 10's peaks are lowered after it (refine_iterations above 0)",
+    )
     replan_iterations: int = Field(
         20,
         ge=1,
