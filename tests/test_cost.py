@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from planner_core.geometry.bezier import BezierBasis
-from planner_core.geometry.curves import Curve, CurveProfile, SampledCurve
+from planner_core.geometry.curves import CompositeCurve, Curve, CurveProfile, SampledCurve
 from planner_core.maps.grid import GridMap
 from planner_core.planning.cost import CostWeights, PathCost
 
@@ -128,3 +128,38 @@ def test_curvature_limit_steers_the_search(paper_map: GridMap) -> None:
     weights[[0, -1]] /= 2
     np.testing.assert_allclose(limited.total - free.total, 29 * tight @ weights, rtol=1e-7)
     assert np.any(free.max_curvature > limit) and np.any(free.max_curvature <= limit)
+
+
+class _Dense(SampledCurve):
+    """A sampled curve that offers no banded blocks, so the cost takes the dense product."""
+
+    @property
+    def banded(self) -> None:
+        return None
+
+
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_banded_cost_equals_the_dense_one(paper_map: GridMap, dtype: type) -> None:
+    """The composite curve's cost through its banded blocks (padded rows included) is the
+    dense product's: every term to rounding, the same samples counted infeasible."""
+    polygon = np.linspace([5.0, 5.0], [155.0, 155.0], 40)
+    encoding = CompositeCurve.through(polygon, np.zeros((2 * 38, 2)))
+    sampled = encoding.sampled(301)
+    assert sampled.banded is not None
+    dense = _Dense(sampled.t, sampled.matrix, sampled.weights)
+    swarm = polygon + np.random.default_rng(8).normal(0, 6, (20, 40, 2))
+    swarm[:, [0, -1]] = polygon[[0, -1]]
+    weights = CostWeights(bending=40.0, curvature_variation=1.6e6)
+    options = {"clearance": 0.5, "dtype": dtype, "curvature_limit": 0.05}
+    banded = PathCost(paper_map, sampled, weights, **options).breakdown(swarm)
+    reference = PathCost(paper_map, dense, weights, **options).breakdown(swarm)
+    rtol = 1e-9 if dtype == np.float64 else 1e-4
+    for name in ("total", "length", "max_curvature", "max_curvature_derivative"):
+        np.testing.assert_allclose(getattr(banded, name), getattr(reference, name), rtol=rtol)
+    for name in ("weighted_bending", "weighted_curvature_variation", "infeasible_length"):
+        np.testing.assert_allclose(getattr(banded, name), getattr(reference, name), rtol=rtol)
+    # float32 positions round differently in the two products: a sample on a cell's edge
+    # may fall either side of it.
+    miscounted = np.abs(banded.infeasible_samples - reference.infeasible_samples)
+    assert miscounted.max() <= (0 if dtype == np.float64 else 1)
+    assert np.all(reference.infeasible_samples > 0) and np.all(reference.infeasible_length > 0)

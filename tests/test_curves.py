@@ -14,6 +14,7 @@ from planner_core.geometry.curves import (
     Encoding,
     joint_jumps,
 )
+from planner_core.geometry.sampled import GROUP_SAMPLES, BandedBasis
 from planner_core.geometry.segments import segment_control_points
 
 
@@ -125,6 +126,40 @@ def test_sampled_matrix_is_the_basis_and_integrates_length(index: int) -> None:
     speed = np.hypot(stacked[1][:, 0], stacked[1][:, 1])
     length = encoding.profile(points, 4001).s[-1]
     assert sampled.weights @ speed == pytest.approx(length, rel=1e-4)
+
+
+@pytest.mark.parametrize("samples", [GROUP_SAMPLES * 8, 301])
+def test_banded_blocks_are_the_dense_product(samples: int) -> None:
+    """The composite curve's banded blocks give every derivative order at every sample as
+    the dense matrix does (to rounding), in one product for several coordinates and curves;
+    the rows padding the last group repeat the last sample."""
+    polygon = _polygon(5, 40)
+    encoding = CompositeCurve.through(polygon, np.zeros((2 * (len(polygon) - 2), 2)))
+    sampled = encoding.sampled(samples)
+    banded = sampled.banded
+    assert banded is not None and banded.rows % GROUP_SAMPLES == 0
+    assert banded.blocks.shape[-1] < len(polygon) // 2  # the band, not the whole polygon
+    curves = polygon[None] + np.random.default_rng(6).normal(size=(7, len(polygon), 2))
+    points = np.ascontiguousarray(curves.transpose(2, 1, 0))  # (coordinate, K, curve)
+    derivatives = banded.apply(points)
+    dense = (sampled.matrix @ points).reshape(2, 4, samples, 7)
+    for order in range(4):
+        scale = np.abs(dense[:, order]).max()
+        np.testing.assert_allclose(
+            derivatives[:, order, :samples] / scale, dense[:, order] / scale, atol=1e-13
+        )
+        padded = derivatives[:, order, samples:]
+        np.testing.assert_array_equal(padded, np.repeat(dense[:, order, -1:], padded.shape[1], 1))
+
+
+def test_dense_bases_have_no_banded_blocks() -> None:
+    """A single Bezier curve's basis is dense, and a short composite curve's band is most of
+    it: both keep the dense product."""
+    bezier, _ = _encodings()[0]
+    assert bezier.sampled(257).banded is None
+    polygon = _polygon(2, 8)
+    short = CompositeCurve.through(polygon, np.zeros((2 * (len(polygon) - 2), 2)))
+    assert BandedBasis.of(short.sampled(257).matrix, 257) is None
 
 
 def test_cubic_segments_pieces_are_the_way_point_construction() -> None:

@@ -39,6 +39,7 @@ from planner_core.geometry.bspline import (
     control_parameters,
 )
 from planner_core.geometry.ends import EndCondition, EndLayout
+from planner_core.geometry.sampled import SampledCurve
 from planner_core.geometry.segments import segment_control_points
 
 __all__ = [
@@ -96,24 +97,6 @@ class Curve:
                 f"got {len(points)}"
             )
         return family.of_curve(self)
-
-
-@dataclass(frozen=True)
-class SampledCurve:
-    """A curve family at fixed parameters: ``matrix @ Q`` stacks ``P, P', P'', P'''``.
-
-    ``matrix`` has shape ``(4 M, K)``, rows ``k M .. (k + 1) M`` giving the k-th derivative
-    with respect to ``t`` at the ``M`` parameters ``t``; ``weights`` are quadrature weights of
-    ``integral dt`` over those parameters (trapezoid rule, piece by piece).
-    """
-
-    t: FloatArray
-    matrix: FloatArray
-    weights: FloatArray
-
-    @property
-    def samples(self) -> int:
-        return int(self.t.size)
 
 
 @dataclass(frozen=True)

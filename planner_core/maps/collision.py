@@ -112,10 +112,7 @@ class ObstacleField:
         self._fine = fine.reshape(-1)
         self._fine_width = width * k
         self._fine_height = height * k
-        self._buffers: dict[
-            tuple[tuple[int, ...], str],
-            tuple[FloatArray, FloatArray, NDArray[np.intp], NDArray[np.intp]],
-        ] = {}
+        self._buffers: dict[tuple[tuple[int, ...], str], tuple[NDArray[Any], ...]] = {}
 
     def _fine_factor(self, cells: int) -> int:
         """Fine cells per cell side: about 16, chosen so the margin lines fall on fine-cell
@@ -182,7 +179,7 @@ class ObstacleField:
 
     def bad_xy(self, x: FloatArray, y: FloatArray) -> NDArray[np.bool_]:
         """:meth:`bad` for coordinates given as two arrays of the same shape."""
-        u, v, index, column = self._scratch(np.shape(x), np.result_type(x, y))
+        u, v, row, column, index = self._scratch(np.shape(x), np.result_type(x, y))
         scale = self._factor / self.grid.cell_size
         np.multiply(x, scale, out=u)
         u += self._factor - self.grid.origin[0] * scale
@@ -190,21 +187,22 @@ class ObstacleField:
         v += self._factor - self.grid.origin[1] * scale
         np.clip(u, 0.0, self._fine_width - 1, out=u)
         np.clip(v, 0.0, self._fine_height - 1, out=v)
-        np.copyto(index, v, casting="unsafe")
-        index *= self._fine_width
+        # The fine cell's flat index in 32-bit integers where the raster allows (converting
+        # floats to them is 5x faster than to 64-bit ones), widened once for the look-up.
+        np.copyto(row, v, casting="unsafe")
+        row *= self._fine_width
         np.copyto(column, u, casting="unsafe")
-        index += column
+        row += column
+        np.copyto(index, row)
         code = self._fine.take(index)
         bad = code == _BAD
-        mixed = np.flatnonzero(code == _MIXED)
-        if mixed.size:
-            exact = self._exact(np.ravel(x)[mixed], np.ravel(y)[mixed])
-            bad.reshape(-1)[mixed] = exact
+        maybe = code == _MIXED
+        if maybe.any():
+            mixed = np.flatnonzero(maybe)
+            bad.reshape(-1)[mixed] = self._exact(np.ravel(x)[mixed], np.ravel(y)[mixed])
         return bad
 
-    def _scratch(
-        self, shape: tuple[int, ...], dtype: np.dtype[Any]
-    ) -> tuple[FloatArray, FloatArray, NDArray[np.intp], NDArray[np.intp]]:
+    def _scratch(self, shape: tuple[int, ...], dtype: np.dtype[Any]) -> tuple[NDArray[Any], ...]:
         """Reusable buffers for one input shape and precision (allocating them per call is
         slower)."""
         key = (shape, dtype.str)
@@ -212,10 +210,12 @@ class ObstacleField:
         if buffers is None:
             if len(self._buffers) > 8:
                 self._buffers.clear()
+            narrow = np.int32 if self._fine.size < 2**31 else np.intp
             buffers = (
                 np.empty(shape, dtype=dtype),
                 np.empty(shape, dtype=dtype),
-                np.empty(shape, dtype=np.intp),
+                np.empty(shape, dtype=narrow),
+                np.empty(shape, dtype=narrow),
                 np.empty(shape, dtype=np.intp),
             )
             self._buffers[key] = buffers

@@ -40,6 +40,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from planner_core.geometry.curves import SampledCurve
+from planner_core.geometry.sampled import GROUP_SAMPLES
 from planner_core.maps.collision import obstacle_field
 from planner_core.maps.grid import GridMap
 
@@ -165,7 +166,13 @@ class PathCost:
         self.field = obstacle_field(grid, float(clearance)) if obstacles is None else obstacles
         self.dtype = np.dtype(dtype)
         self._matrix = curve.matrix.astype(self.dtype)
-        self._trapezoid = curve.weights.astype(self.dtype)
+        banded = curve.banded
+        self._banded = None if banded is None else banded.astype(self.dtype)
+        self._rows = self.samples if banded is None else banded.rows
+        self._trapezoid = np.zeros(self._rows, dtype=self.dtype)
+        self._trapezoid[: self.samples] = curve.weights
+        self._counted = (np.arange(self._rows) < self.samples).astype(self.dtype)
+        self._fold = 1 if banded is None else GROUP_SAMPLES
         self._buffers: dict[int, dict[str, FloatArray]] = {}
 
     def _workspace(self, count: int) -> dict[str, FloatArray]:
@@ -173,17 +180,37 @@ class PathCost:
         more than the arithmetic, see ``docs/design.md``, "Numerical facts")."""
         work = self._buffers.get(count)
         if work is None:
-            shape = (self.samples, count)
+            shape = (self._rows, count)
             work = {
                 name: np.empty(shape, dtype=self.dtype)
                 for name in ("speed_sq", "speed", "cross", "power", "numerator", "scratch")
             }
-            work["x"] = np.empty((4 * self.samples, count), dtype=self.dtype)
-            work["y"] = np.empty((4 * self.samples, count), dtype=self.dtype)
+            work["xy"] = np.empty((2, 4, self._rows, count), dtype=self.dtype)
             if len(self._buffers) > 8:
                 self._buffers.clear()
             self._buffers[count] = work
         return work
+
+    def _derivatives(self, flat: FloatArray, out: FloatArray) -> FloatArray:
+        """Position and derivatives ``(2, 4, rows, N)`` of every sample of ``N`` curves
+        ``(N, K, 2)``, laid out (coordinate, order, sample, curve) so each operand of the
+        cost is contiguous: the banded blocks' product where the curve has them (the
+        composite curve's), else one dense product per coordinate."""
+        if self._banded is not None:
+            points = np.ascontiguousarray(flat.transpose(2, 1, 0), dtype=self.dtype)
+            return self._banded.apply(points, out)
+        rows = out.reshape(2, 4 * self._rows, -1)
+        np.matmul(self._matrix, flat[:, :, 0].T.astype(self.dtype), out=rows[0])
+        np.matmul(self._matrix, flat[:, :, 1].T.astype(self.dtype), out=rows[1])
+        return out
+
+    def _peak(self, values: FloatArray) -> FloatArray:
+        """The largest of ``values`` ``(rows, N)`` over the samples, for each curve (a max
+        down the long axis of ``(rows / fold, fold N)`` first: numpy reduces a short inner
+        axis slowly, 10 against 38 us at 640 x 50)."""
+        count = values.shape[1]
+        folded = values.reshape(-1, self._fold * count).max(axis=0)
+        return np.asarray(folded.reshape(self._fold, count).max(axis=0))
 
     def __call__(self, control_points: ArrayLike) -> FloatArray:
         """Total cost J for control points of shape ``(..., K, 2)``."""
@@ -200,12 +227,7 @@ class PathCost:
         flat = points.reshape(-1, self.count, 2)
         count = flat.shape[0]
         work = self._workspace(count)
-        # One product per coordinate gives position and derivatives of every sample of every
-        # particle, laid out (order, sample, particle) so each operand below is contiguous.
-        np.matmul(self._matrix, flat[:, :, 0].T.astype(self.dtype), out=work["x"])
-        np.matmul(self._matrix, flat[:, :, 1].T.astype(self.dtype), out=work["y"])
-        xs = work["x"].reshape(4, self.samples, count)
-        ys = work["y"].reshape(4, self.samples, count)
+        xs, ys = self._derivatives(flat, work["xy"])
         x0, x1, x2, x3 = xs
         y0, y1, y2, y3 = ys
         speed_sq, speed, cross = work["speed_sq"], work["speed"], work["cross"]
@@ -222,12 +244,16 @@ class PathCost:
             np.multiply(speed_sq, speed, out=power)  # |P'|^3
             np.abs(cross, out=scratch)
             scratch /= power
-            max_kappa = scratch.max(axis=0)  # Eq. 5
-            bending = self._trapezoid @ (scratch * scratch * speed) if self._bending else None
+            max_kappa = self._peak(scratch)  # Eq. 5
+            bending = None
+            if self._bending:
+                np.multiply(scratch, scratch, out=power)
+                power *= speed
+                bending = self._trapezoid @ power
             tight_length = None
             if self.curvature_limit is not None:
-                tight = scratch > self.curvature_limit
-                tight_length = self._trapezoid @ (tight * speed)
+                np.multiply(scratch > self.curvature_limit, speed, out=power)
+                tight_length = self._trapezoid @ power
             np.multiply(x1, y3, out=numerator)
             np.multiply(y1, x3, out=scratch)
             numerator -= scratch
@@ -252,7 +278,7 @@ class PathCost:
                     scratch /= speed
                 variation = self._trapezoid @ scratch
         np.abs(numerator, out=numerator)
-        max_dkappa = numerator.max(axis=0)
+        max_dkappa = self._peak(numerator)
         length = self._trapezoid @ speed
         bad = self.field.bad_xy(x0, y0)
         np.multiply(bad, speed, out=scratch)
@@ -291,6 +317,6 @@ class PathCost:
             weighted_bending=shaped(weighted_bending),
             weighted_curvature_variation=shaped(weighted_variation),
             penalty=shaped(penalty),
-            infeasible_samples=shaped(bad.sum(axis=0)),
+            infeasible_samples=shaped((self._counted @ bad).astype(np.int64)),
             infeasible_length=shaped(bad_length),
         )
