@@ -3,7 +3,8 @@ banded one.
 
 1. S = 50 particles of the paper's curve (7 control points, 1000 samples) on paper_fig3:
    the batched cost against a loop over the particles.
-2. S = 50 composite curves along the grid route of three pairs of the 100by100_10 map at the
+2. S = 50 composite curves along the grid route of the first three of ``real_maps.py``'s
+   pairs on the 100by100_10 map at the
    search's settings (float32, one sample per 2.5 cells, the clearance of 5 % of a cell,
    the composite method's integral terms), K control points spread along the route: the
    banded product (``SampledCurve.banded``) against the dense one, and float64 against
@@ -15,10 +16,12 @@ Run: python bench/bench_cost.py
 from __future__ import annotations
 
 import math
+import random
 import time
 
 import numpy as np
 from _timing import median_seconds
+from real_maps import nav2_pairs
 from threadpoolctl import threadpool_limits
 
 from planner_core.geometry.curves import BezierCurve, CompositeCurve, SampledCurve
@@ -29,7 +32,7 @@ from planner_core.planning.cost import CostWeights, PathCost
 from planner_core.planning.methods.composite import BENDING, CURVATURE_VARIATION
 from planner_core.planning.settings import PlanSettings
 
-PAIRS = (((20.0, 20.0), (80.0, 75.0)), ((15.0, 80.0), (85.0, 30.0)), ((50.0, 10.0), (55.0, 90.0)))
+PAIRS = 3
 CONTROL_POINTS = (25, 53, 100)
 
 
@@ -63,13 +66,14 @@ def bezier() -> None:
 
 
 def composite() -> None:
-    grid = BUILTIN_MAPS["100by100_10"].grid.inflate(0.22)
+    raw = BUILTIN_MAPS["100by100_10"].grid
+    grid = raw.inflate(0.22)
     settings = PlanSettings(inflation_radius=0.22)
     weights = CostWeights(bending=BENDING, curvature_variation=CURVATURE_VARIATION)
     rng = np.random.default_rng(1)
     print("| route | K | M | dense f32 | banded f32 | ratio | banded f64 | f64 / f32 |")
     print("|---|---|---|---|---|---|---|---|")
-    for start, goal in PAIRS:
+    for start, goal in nav2_pairs(raw, PAIRS, 0.22, random.Random(33)):
         polyline = route(grid, np.array(start), np.array(goal), 0.22).polyline
         length = float(arc_lengths(polyline)[-1])
         samples = min(2048, math.ceil(length / (2.5 * grid.cell_size)))

@@ -141,7 +141,8 @@ class _Dense(SampledCurve):
 @pytest.mark.parametrize("dtype", [np.float64, np.float32])
 def test_banded_cost_equals_the_dense_one(paper_map: GridMap, dtype: type) -> None:
     """The composite curve's cost through its banded blocks (padded rows included) is the
-    dense product's: every term to rounding, the same samples counted infeasible."""
+    dense product's: every term to rounding, the same samples counted infeasible, the same
+    curves penalised for turning back."""
     polygon = np.linspace([5.0, 5.0], [155.0, 155.0], 40)
     encoding = CompositeCurve.through(polygon, np.zeros((2 * 38, 2)))
     sampled = encoding.sampled(301)
@@ -150,9 +151,12 @@ def test_banded_cost_equals_the_dense_one(paper_map: GridMap, dtype: type) -> No
     swarm = polygon + np.random.default_rng(8).normal(0, 6, (20, 40, 2))
     swarm[:, [0, -1]] = polygon[[0, -1]]
     weights = CostWeights(bending=40.0, curvature_variation=1.6e6)
-    options = {"clearance": 0.5, "dtype": dtype, "curvature_limit": 0.05}
+    options = {"clearance": 0.5, "dtype": dtype, "curvature_limit": 0.05, "reversal": 29.0}
     banded = PathCost(paper_map, sampled, weights, **options).breakdown(swarm)
     reference = PathCost(paper_map, dense, weights, **options).breakdown(swarm)
+    plain = PathCost(paper_map, dense, weights, clearance=0.5, dtype=dtype, curvature_limit=0.05)
+    turned = reference.total - plain.breakdown(swarm).total > 0
+    assert 0 < turned.sum() < len(swarm)  # the reversal penalty is exercised, both ways
     rtol = 1e-9 if dtype == np.float64 else 1e-4
     for name in ("total", "length", "max_curvature", "max_curvature_derivative"):
         np.testing.assert_allclose(getattr(banded, name), getattr(reference, name), rtol=rtol)

@@ -15,8 +15,8 @@ from planner_core.geometry.ends import EndCondition, EndConditionError
 from planner_core.geometry.poses import along_arc_length, quaternion_yaw, yaw_quaternion
 from planner_core.maps import BUILTIN_MAPS, GridMap
 from planner_core.planning import PlanningError, PlanSettings, plan
+from planner_core.planning.cost import PathCost
 from planner_core.planning.result import reversal_reason
-from planner_core.planning.search import ReversalPenalty
 from planner_core.planning.verdict import turns_back
 
 CASES = BUILTIN_MAPS["paper_fig3"].cases
@@ -229,7 +229,10 @@ def test_a_curve_that_turns_back_is_penalised_and_refused() -> None:
     back = encoding.control_points(np.array([1.0, 3.0, 0.0]))  # P1 (-1, 0), P2 (3, 0)
     turn = encoding.control_points(np.array([1.0, -1.0, 3.0]))  # P2 (-1, 3): a loop
     curve = encoding.sampled(256)
-    penalty = ReversalPenalty(curve, 29.0)(np.stack([back, turn]))
+    empty = GridMap(np.zeros((20, 20), dtype=bool), 1.0, (-10.0, -10.0))
+    plain = PathCost(empty, curve)
+    penalised = PathCost(empty, curve, reversal=29.0)
+    penalty = penalised(np.stack([back, turn])) - plain(np.stack([back, turn]))
     length = np.hypot(*(curve.matrix[256:512] @ back).T) @ curve.weights
     assert penalty[0] == pytest.approx(29.0 * length) and penalty[1] == 0.0
     cusps = _reversals(encoding, back)

@@ -136,6 +136,11 @@ class PathCost:
             search steers below the limit (search only; the result reports whether it holds).
         obstacles: which samples are bad (default: the :class:`ObstacleField` of ``grid``
             and ``clearance``; the result's cost uses the robot's disc on the map as given).
+        reversal: when set, ``reversal * L`` for each curve whose tangent turns by more than
+            90 degrees between neighbouring samples: a cusp, where the curve stops and turns
+            back (search only: with end conditions the search would otherwise meet a heading
+            that points away from the route by a tiny step along it and a turn on the spot;
+            ``docs/design.md``, "Poses and replanning").
     """
 
     def __init__(
@@ -148,6 +153,7 @@ class PathCost:
         dtype: type[np.floating[Any]] = np.float64,
         curvature_limit: float | None = None,
         obstacles: Obstacles | None = None,
+        reversal: float | None = None,
     ) -> None:
         if curvature_derivative not in ("dt", "ds"):
             raise ValueError(
@@ -163,6 +169,7 @@ class PathCost:
         self._variation = float(self.weights.curvature_variation or 0.0)
         self.curvature_derivative = curvature_derivative
         self.curvature_limit = curvature_limit
+        self.reversal = reversal
         self.field = obstacle_field(grid, float(clearance)) if obstacles is None else obstacles
         self.dtype = np.dtype(dtype)
         self._matrix = curve.matrix.astype(self.dtype)
@@ -301,6 +308,9 @@ class PathCost:
         total = total + weighted_bending + weighted_variation
         if tight_length is not None:
             total = total + (w.penalty_ratio - 1.0) * w.length * tight_length
+        if self.reversal is not None:
+            turned = (x1[:-1] * x1[1:] + y1[:-1] * y1[1:] < 0).any(axis=0)
+            total = total + np.where(turned, self.reversal * length, 0.0)
         total = np.where(np.isnan(total), np.inf, total)
 
         def shaped(values: NDArray[Any]) -> NDArray[Any]:

@@ -10,11 +10,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from planner_core.geometry.curves import (
-    CurveProfile,
-    Encoding,
-    SampledCurve,
-)
+from planner_core.geometry.curves import CurveProfile, Encoding
 from planner_core.maps.grid import GridMap
 from planner_core.optimize import IterationInfo, OptimizeResult, minimize
 from planner_core.planning.cost import CostWeights, PathCost
@@ -22,7 +18,7 @@ from planner_core.planning.refine import refine
 from planner_core.planning.settings import PlanSettings
 from planner_core.planning.verdict import Verdict, judge
 
-__all__ = ["Attempt", "Finish", "ReversalPenalty", "objective", "search"]
+__all__ = ["Attempt", "Finish", "objective", "search"]
 
 FloatArray = NDArray[np.float64]
 
@@ -61,8 +57,8 @@ def objective(
     encoding: Encoding, samples: int, settings: PlanSettings, grid: GridMap, weights: CostWeights
 ) -> Callable[[FloatArray], FloatArray]:
     """The search cost of particles of ``encoding`` under ``weights`` (with the reversal
-    penalty where end conditions hold it)."""
-    ratio = weights.penalty_ratio
+    penalty, ``(rho - 1) w1 L`` for a curve that turns back, where end conditions hold it)."""
+    reversal = (weights.penalty_ratio - 1.0) * settings.weights.length
     cost = PathCost(
         grid,
         encoding.sampled(samples),
@@ -71,14 +67,11 @@ def objective(
         settings.curvature_derivative,
         np.float32 if settings.search_precision == "single" else np.float64,
         settings.curvature_limit,
+        reversal=reversal if encoding.layout.constrained else None,
     )
-    reversal = ReversalPenalty(cost.curve, (ratio - 1.0) * settings.weights.length)
 
     def objective(positions: FloatArray) -> FloatArray:
-        points = encoding.control_points(positions)
-        if not encoding.layout.constrained:
-            return cost(points)
-        return cost(points) + reversal(points)
+        return cost(encoding.control_points(positions))
 
     return objective
 
@@ -166,23 +159,3 @@ def search(
         if seeded.check.feasible and not seeded.reversals:
             positions, verdict = initial[0], seeded
     return Attempt(encoding, result, positions, verdict, polished, searched)
-
-
-class ReversalPenalty:
-    """``(rho - 1) w1 L`` for each curve whose tangent turns by more than 90 degrees between
-    neighbouring samples: a cusp, where the curve stops and turns back. With end conditions
-    the search would otherwise meet a heading that points away from the route by a tiny
-    step along it and a turn on the spot (``docs/design.md``, "Poses and replanning")."""
-
-    def __init__(self, curve: SampledCurve, weight: float) -> None:
-        count = curve.samples
-        self.tangent = np.ascontiguousarray(curve.matrix[count : 2 * count])
-        self.weights = curve.weights
-        self.weight = weight
-
-    def __call__(self, control_points: FloatArray) -> FloatArray:
-        tx = control_points[..., 0] @ self.tangent.T
-        ty = control_points[..., 1] @ self.tangent.T
-        turned = (tx[..., :-1] * tx[..., 1:] + ty[..., :-1] * ty[..., 1:] < 0).any(axis=-1)
-        length = np.hypot(tx, ty) @ self.weights
-        return np.asarray(np.where(turned, self.weight * length, 0.0))
