@@ -179,7 +179,7 @@ class PathCost:
         self._trapezoid = np.zeros(self._rows, dtype=self.dtype)
         self._trapezoid[: self.samples] = curve.weights
         self._counted = (np.arange(self._rows) < self.samples).astype(self.dtype)
-        self._fold = 1 if banded is None else GROUP_SAMPLES
+        self._fold = max(f for f in range(1, GROUP_SAMPLES + 1) if self._rows % f == 0)
         self._buffers: dict[int, dict[str, FloatArray]] = {}
 
     def _workspace(self, count: int) -> dict[str, FloatArray]:
@@ -212,9 +212,10 @@ class PathCost:
         return out
 
     def _peak(self, values: FloatArray) -> FloatArray:
-        """The largest of ``values`` ``(rows, N)`` over the samples, for each curve (a max
-        down the long axis of ``(rows / fold, fold N)`` first: numpy reduces a short inner
-        axis slowly, 10 against 38 us at 640 x 50)."""
+        """The largest of ``values`` ``(rows, N)`` over the samples, for each curve: a max
+        down the long axis of ``(rows / fold, fold N)`` first (numpy reduces a short inner
+        axis slowly, 10 against 38 us at 640 x 50), ``fold`` the largest divisor of ``rows``
+        up to ``GROUP_SAMPLES`` (the banded rows' group size)."""
         count = values.shape[1]
         folded = values.reshape(-1, self._fold * count).max(axis=0)
         return np.asarray(folded.reshape(self._fold, count).max(axis=0))
