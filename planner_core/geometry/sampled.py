@@ -25,9 +25,9 @@ __all__ = ["GROUP_SAMPLES", "BandedBasis", "SampledCurve"]
 FloatArray = NDArray[np.float64]
 
 GROUP_SAMPLES = 32
-"""Samples per block: on 2000 x 2000 maps' composite curves (K 25-100, M 180-1500) 16 to
-64 were within 10 % of each other, and several times faster than the dense product at K > 40
-(``bench/bench_cost.py``)."""
+"""Samples per block: 16, 32 and 64 took within 15 % of each other on composite curves of
+K = 25-100 at 183-1500 samples (BLAS single-threaded), the product 2.3x faster than the dense
+one at K = 53 and 4.5x at K = 100; at K = 25 the two are even."""
 
 
 @dataclass(frozen=True)
