@@ -11,8 +11,9 @@ over the same particle (so the end headings and curvatures stay held by construc
 
 with ``l`` the robot's scale (the route margin: the robot radius, at least two cells), ``L_0``
 the swarm curve's length, ``S_0`` the first three terms on the swarm's curve (at least
-``FLOOR``: so long and short paths are weighed alike), ``d`` the clearance from the planning grid's
-:class:`~planner_core.maps.distance.DistanceField`, ``m`` a margin of ``MARGIN_CELLS`` cells
+``FLOOR``: so long and short paths are weighed alike), ``d`` the robot disc's exact clearance
+on the map as given (:func:`~planner_core.maps.clearance.nearest_obstacles`), ``m`` a margin of
+``MARGIN_CELLS`` cells
 and ``k`` the curvature limit (``docs/design.md``, "The refinement"). The first three terms
 are the bending energy, the variation of the curvature and a soft peak of it; the fourth
 shortens the curve and fixes its parametrisation (every other term is geometric, so sliding
@@ -26,7 +27,9 @@ node of the composite curve sees six control points (a single Bezier curve all o
 the Gauss-Newton matrix is assembled from one small block per node: the residuals' partial
 derivatives (a complex step, exact to rounding, vectorised over the nodes) times the local
 basis. The curvature terms are taken at Gauss-Legendre nodes of every piece, the clearance at
-points every half cell of the curve.
+points every ``CLEARANCE_SPACING_CELLS`` cells of the curve (at most ``CLEARANCE_SPACING_SCALE``
+of the robot's scale); only the points that may be within the lookout of an obstacle are
+measured again after a step.
 
 The result is a proposal: the planner's exact verdict decides (a refined curve that collides,
 turns back or breaks the curvature limit is not returned).
@@ -40,6 +43,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.sparse import csr_array
 
 from planner_core.geometry.curves import Encoding
 from planner_core.maps.clearance import nearest_obstacles
@@ -54,6 +58,7 @@ CLEARANCE_SPACING_CELLS = 2.0
 CLEARANCE_SPACING_SCALE = 0.25
 MARGIN_CELLS = 0.5
 LOOKOUT_CELLS = 2.0
+SLACK_CELLS = 4.0
 VARIATION = 0.5
 PEAK = 1.0
 GAUGE = 0.3
@@ -99,20 +104,40 @@ class _Nodes:
         unknowns = (2 * first[:, None] + np.arange(2 * self.width)).astype(np.int64)
         self.unknowns = unknowns
         self.places = (unknowns[:, :, None] * (2 * count) + unknowns[:, None, :]).reshape(-1)
+        # the same rows as one sparse matrix, derivative by derivative: (orders M, K)
+        rows = orders * t.size
+        self.matrix = csr_array(
+            (
+                self.basis.transpose(1, 0, 2).reshape(-1),
+                np.tile(self.columns, (orders, 1)).reshape(-1),
+                np.arange(0, rows * self.width + 1, self.width),
+            ),
+            shape=(rows, count),
+        )
+        self.orders = orders
 
     def at(self, points: FloatArray) -> FloatArray:
         """``(orders, M, 2)``: the curve of ``points`` and its derivatives at the nodes."""
-        return np.asarray(np.matmul(self.basis, points[self.columns]).transpose(1, 0, 2))
+        return np.asarray(self.matrix @ points).reshape(self.orders, self.t.size, 2)
 
     def add(
-        self, jacobian: FloatArray, residuals: FloatArray, normal: FloatArray, gradient: FloatArray
+        self,
+        jacobian: FloatArray,
+        residuals: FloatArray,
+        normal: FloatArray,
+        gradient: FloatArray,
+        which: NDArray[np.intp] | None = None,
     ) -> None:
         """Add ``J^T J`` and ``J^T r`` of residuals ``(M, R)`` with Jacobians ``(M, R, 2 width)``
-        in the unknowns of each node's control points."""
+        in the unknowns of each node's control points (of the nodes ``which``, default all)."""
         blocks = np.matmul(jacobian.transpose(0, 2, 1), jacobian)
         pulls = np.matmul(jacobian.transpose(0, 2, 1), residuals[:, :, None])[..., 0]
-        normal += np.bincount(self.places, blocks.reshape(-1), normal.size).reshape(normal.shape)
-        gradient += np.bincount(self.unknowns.reshape(-1), pulls.reshape(-1), gradient.size)
+        unknowns, places = self.unknowns, self.places
+        if which is not None:
+            unknowns = unknowns[which]
+            places = (unknowns[:, :, None] * gradient.size + unknowns[:, None, :]).reshape(-1)
+        normal += np.bincount(places, blocks.reshape(-1), normal.size).reshape(normal.shape)
+        gradient += np.bincount(unknowns.reshape(-1), pulls.reshape(-1), gradient.size)
 
 
 class SmoothnessEnergy:
@@ -134,6 +159,7 @@ class SmoothnessEnergy:
         self.scale = scale
         self.margin = MARGIN_CELLS * grid.cell_size
         self.lookout = LOOKOUT_CELLS * grid.cell_size
+        self.slack = SLACK_CELLS * grid.cell_size
         self.limit = curvature_limit
         self.count = encoding.count
         pieces, order = encoding.piece_matrix().shape[:2]
@@ -145,6 +171,9 @@ class SmoothnessEnergy:
         spacing = min(CLEARANCE_SPACING_CELLS * grid.cell_size, CLEARANCE_SPACING_SCALE * scale)
         t, weights = _even_nodes(encoding.breaks, math.ceil(self.length / spacing) + 1)
         self.clearance_nodes = _Nodes(encoding, t, weights * self.length, 1)
+        # where each clearance node was last measured, and a lower bound of its clearance
+        self.anchors = np.zeros((t.size, 2))
+        self.bounds = np.full(t.size, -math.inf)
         # the smoothness terms and the barriers are measured against the swarm curve's own
         # smoothness (at least FLOOR), so every path, long or short, is scaled alike
         self.norm = 1.0
@@ -172,8 +201,10 @@ class SmoothnessEnergy:
         nodes.add(jacobian, values.T, normal, gradient)
         barrier, slope = self._clearance(points)
         near = self.clearance_nodes
-        outer = slope[:, None, :] * near.basis[:, 0, :, None]  # (M, width, 2)
-        near.add(outer.reshape(near.t.size, 1, -1), barrier[:, None], normal, gradient)
+        active = np.flatnonzero(barrier)  # the others add nothing
+        outer = slope[active, None, :] * near.basis[active, 0, :, None]  # (A, width, 2)
+        jacobian = outer.reshape(active.size, 1, 2 * near.width)
+        near.add(jacobian, barrier[active, None], normal, gradient, active)
         self.layout = self._layout_jacobian(positions)
         self.points = points
         energy = float(np.sum(values * values) + barrier @ barrier)
@@ -185,14 +216,14 @@ class SmoothnessEnergy:
         derivatives = self.curvature_nodes.at(points)
         components = np.concatenate([d.T for d in derivatives[1:]])
         values = self._residuals(components).real
-        # a node whose clearance at the last evaluate, less how far it has moved, is still
-        # beyond the margin adds nothing (the clearance is 1-Lipschitz): only the others are
-        # measured
+        # a node whose clearance where it was last measured, less how far it has moved
+        # since, is still beyond the margin adds nothing (the clearance is 1-Lipschitz):
+        # only the others are measured
         position = self.clearance_nodes.at(points)[0]
-        moved = np.hypot(*(position - self.clearance_points).T)
-        near = np.minimum(self.room, self.lookout) - moved < self.margin
+        moved = np.hypot(*(position - self.anchors).T)
+        near = self.bounds - moved < self.margin
         distance = np.full(position.shape[0], math.inf)
-        reach = self.offset + self.lookout
+        reach = self.offset + self.margin
         distance[near] = nearest_obstacles(self.obstacles, position[near], reach)[0] - self.offset
         barrier = self._barrier(distance)
         return float(np.sum(values * values) + barrier @ barrier)
@@ -205,7 +236,7 @@ class SmoothnessEnergy:
         the curve moves in full."""
         near = self.clearance_nodes
         change = (self.layout @ step).reshape(self.count, 2)
-        shift = np.matmul(near.basis[:, 0, None, :], change[near.columns])[:, 0]  # (M, 2)
+        shift = near.at(change)[0]  # (M, 2)
         towards = -np.einsum("mc,mc->m", shift, self.away)
         approaching = towards > 0
         allowed = np.ones(near.t.size)
@@ -227,12 +258,10 @@ class SmoothnessEnergy:
         the first three derivatives there: ``(R, M)`` and ``(R, M, 3, 2)``."""
         components = np.concatenate([d.T for d in derivatives[1:]])  # x', y', x'', ...
         values = self._residuals(components).real
-        partial = np.empty((6, *values.shape))
-        for c in range(6):
-            shifted = components.astype(np.complex128)
-            shifted[c] += 1j * STEP
-            partial[c] = self._residuals(shifted).imag
-        partial /= STEP
+        # one complex step in each of the six components, all at once: (6, 6, M)
+        shifted = np.repeat(components[:, None, :], 6, axis=1).astype(np.complex128)
+        shifted[np.arange(6), np.arange(6)] += 1j * STEP
+        partial = np.moveaxis(self._residuals(shifted).imag, 1, 0) / STEP  # (6, R, M)
         return values, np.moveaxis(partial.reshape(3, 2, *values.shape), (0, 1), (2, 3))
 
     def _residuals(self, components: NDArray[np.generic]) -> NDArray[np.generic]:
@@ -264,18 +293,30 @@ class SmoothnessEnergy:
 
     def _clearance(self, points: FloatArray) -> tuple[FloatArray, FloatArray]:
         """``sqrt(B ds / l) (m - d)_+ / m`` at every clearance node and its gradient in the
-        node's position; keeps each node's clearance and direction away from obstacles."""
+        node's position; keeps each node's clearance (``inf`` beyond the lookout) and
+        direction away from obstacles.
+
+        Only the nodes that may be within the lookout are measured: a node's clearance, at
+        most ``SLACK_CELLS`` beyond the lookout where it was last measured, less how far it
+        has moved since, bounds it from below (the clearance is 1-Lipschitz)."""
         position = self.clearance_nodes.at(points)[0]
-        reach = self.offset + self.lookout
-        distance, nearest = nearest_obstacles(self.obstacles, position, reach)
-        away = position - nearest
+        moved = np.hypot(*(position - self.anchors).T)
+        near = np.flatnonzero(self.bounds - moved <= self.lookout)
+        reach = self.offset + self.lookout + self.slack
+        distance, nearest = nearest_obstacles(self.obstacles, position[near], reach)
+        self.anchors[near] = position[near]
+        self.bounds[near] = np.minimum(distance - self.offset, self.lookout + self.slack)
+        room = np.full(position.shape[0], math.inf)
+        gradient = np.zeros_like(position)
+        within = distance - self.offset <= self.lookout
+        away = (position[near] - nearest)[within]
         norm = np.maximum(np.hypot(away[:, 0], away[:, 1]), 1e-12)
-        gradient = away / norm[:, None]
-        distance = distance - self.offset
-        self.room, self.away, self.clearance_points = distance, gradient, position
-        active = distance < self.margin
+        room[near[within]] = distance[within] - self.offset
+        gradient[near[within]] = away / norm[:, None]
+        self.room, self.away, self.clearance_points = room, gradient, position
+        active = room < self.margin
         slope = np.where(active, -self.barrier_root / self.margin, 0.0)[:, None] * gradient
-        return self._barrier(distance), slope
+        return self._barrier(room), slope
 
     def _barrier(self, distance: FloatArray) -> FloatArray:
         """``sqrt(B ds / l) (m - d)_+ / m`` at every clearance node (``d`` beyond the radius)."""
