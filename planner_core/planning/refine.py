@@ -45,7 +45,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.sparse import csr_array
 
-from planner_core.geometry.curves import Encoding
+from planner_core.geometry.curves import Encoding, bezier_basis
 from planner_core.maps.clearance import nearest_obstacles
 from planner_core.maps.grid import GridMap
 
@@ -91,14 +91,33 @@ class _Nodes:
     def __init__(self, encoding: Encoding, t: FloatArray, weights: FloatArray, orders: int):
         self.t, self.weights = t, weights
         count = encoding.count
-        dense = np.stack([encoding.basis(t, k) for k in range(orders)])
-        support = np.abs(dense).sum(axis=0) > 1e-14 * float(np.abs(dense).max())
+        # each Bezier piece's control points are a few consecutive curve control points
+        # (all of them for a single curve): the basis at a node is its piece's Bernstein
+        # basis (Eqs. 3-4) times the piece's matrix over those
+        pieces = encoding.piece_matrix()  # (P, n + 1, K)
+        support = np.abs(pieces).max(axis=1) > 1e-14 * float(np.abs(pieces).max())
         first = np.argmax(support, axis=1)
         last = count - 1 - np.argmax(support[:, ::-1], axis=1)
         self.width = int(np.max(last - first)) + 1
         first = np.minimum(first, count - self.width)
-        self.columns = first[:, None] + np.arange(self.width)  # (M, width)
-        self.basis = np.stack([b[np.arange(t.size)[:, None], self.columns] for b in dense], axis=1)
+        local = np.take_along_axis(
+            pieces, (first[:, None] + np.arange(self.width))[:, None, :], axis=2
+        )  # (P, n + 1, width)
+        breaks = encoding.breaks
+        piece = np.clip(np.searchsorted(breaks, t, side="right") - 1, 0, len(pieces) - 1)
+        span = breaks[piece + 1] - breaks[piece]
+        u = (t - breaks[piece]) / span
+        degree = pieces.shape[1] - 1
+        self.columns = first[piece][:, None] + np.arange(self.width)  # (M, width)
+        self.basis = np.stack(
+            [
+                np.einsum("mi,miw->mw", bezier_basis(degree, u, k), local[piece])
+                / span[:, None] ** k
+                for k in range(orders)
+            ],
+            axis=1,
+        )  # (M, orders, width)
+        first = first[piece]
         # the unknowns (x_0, y_0, x_1, ...) of each node's control points, and the places of
         # each node's block in the (2 K, 2 K) normal matrix
         unknowns = (2 * first[:, None] + np.arange(2 * self.width)).astype(np.int64)
