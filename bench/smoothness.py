@@ -299,8 +299,9 @@ def report(rows: list[dict], pairs: list) -> None:
     )
     print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     sets = ["all", *dict.fromkeys(r["set"] for r in rows)]
+    variants = list(dict.fromkeys(r["variant"] for r in rows))
     for set_name in sets:
-        for variant in VARIANTS:
+        for variant in variants:
             chosen = [r for r in rows if r["variant"] == variant and set_name in ("all", r["set"])]
             good = [r for r in chosen if r["ok"]]
             false = sum(r["claims"] and not r["ok"] for r in chosen)
@@ -315,7 +316,7 @@ def report(rows: list[dict], pairs: list) -> None:
                 f"| {median([r['time'] for r in chosen]):.3f} s "
                 f"| {1e3 * median([r['refine_time'] for r in chosen]):.1f} ms |"
             )
-    for variant in VARIANTS:
+    for variant in variants:
         good = [r for r in rows if r["variant"] == variant and r["ok"]]
         print(
             f"{variant}: curvature continuous at the joints per the check "
@@ -323,7 +324,10 @@ def report(rows: list[dict], pairs: list) -> None:
         )
     limited = [r for r in rows if r["variant"] == f"auto, limit {LIMIT}"]
     within = [r for r in limited if r["ok"] and r["within"]]
-    print(f"\nwith curvature_limit {LIMIT}: {len(within)}/{len(limited)} truly feasible within it")
+    if limited:
+        print(
+            f"\nwith curvature_limit {LIMIT}: {len(within)}/{len(limited)} truly feasible within it"
+        )
     for r in limited:
         if not (r["ok"] and r["within"]):
             print(
@@ -341,7 +345,7 @@ def report_nav2(rows: list[dict]) -> None:
         "| average cost | max cost |"
     )
     print("|---|---|---|---|---|")
-    for variant in VARIANTS:
+    for variant in dict.fromkeys(r["variant"] for r in rows):
         good = [r for r in rows if r["variant"] == variant and r["ok"]]
         radii = [r["nav2_turning_radius"] for r in good if math.isfinite(r["nav2_turning_radius"])]
         print(
@@ -360,7 +364,7 @@ def report_comparator(rows: list[dict]) -> None:
         "| stronger barrier |"
     )
     print("|---|---|---|---|---|---|---|---|---|---|")
-    for variant in COMPARED:
+    for variant in (v for v in COMPARED if any(r["variant"] == v for r in rows)):
         tried = [r for r in rows if r["variant"] == variant and "smoothed" in r]
         chosen = [r for r in tried if r["smoothed"] == "ok"]
         cusps = sum(r["smoothed"] == "cusp" for r in tried)
@@ -429,7 +433,19 @@ def main() -> None:
     parser.add_argument("--made", type=int, default=2, help="made maps of each kind")
     parser.add_argument("--json", default="", help="write every row here")
     parser.add_argument("--figure", default="", help="draw curvature profiles here")
+    parser.add_argument(
+        "--variant",
+        action="append",
+        default=[],
+        help="a variant to run (repeat for more; default: every one)",
+    )
     args = parser.parse_args()
+    variants = VARIANTS
+    if args.variant:
+        unknown = sorted(set(args.variant) - set(VARIANTS))
+        if unknown:
+            parser.error(f"unknown variants {unknown}; known: {sorted(VARIANTS)}")
+        variants = {name: VARIANTS[name] for name in args.variant}
     planner_search.refine = TIMER  # type: ignore[assignment]  # the plans' refinement timed
     print(f"load average at start: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     folder = Path(tempfile.mkdtemp(prefix="smoothness-"))
@@ -439,12 +455,12 @@ def main() -> None:
     for pair in pairs:
         costmap = nav2_costmap(pair[3])
         results = {}
-        for label, overrides in VARIANTS.items():
+        for label, overrides in variants.items():
             row, results[label] = measure(pair, label, overrides, costmap)
             rows.append(row)
-        before, after = results["composite, swarm only"], results["composite, refined"]
-        refined = next(r for r in rows[-len(VARIANTS) :] if r["variant"] == COMPARED[0])
-        if refined["ok"] and pair[0] not in profiles:
+        before, after = results.get("composite, swarm only"), results.get(COMPARED[0])
+        refined = next((r for r in rows[-len(variants) :] if r["variant"] == COMPARED[0]), None)
+        if before and after and refined and refined["ok"] and pair[0] not in profiles:
             title = f"{pair[0]}, pair {pair[1]}: {after.cost['length']:.1f} m"
             profiles[pair[0]] = (title, before, after, refined.get("smoothed_profile"))
         print(f"pair {pair[1] + 1}/{len(pairs)} done", file=sys.stderr)

@@ -75,7 +75,8 @@ def _encoding(kind: str) -> Encoding:
 def _energy(kind: str) -> tuple[SmoothnessEnergy, np.ndarray]:
     encoding = _encoding(kind)
     positions = encoding.positions(POLYGON)
-    energy = SmoothnessEnergy(encoding, _corridor(), positions, RADIUS, curvature_limit=2.0)
+    # a limit the curve passes at a few nodes, so the limit's residuals are checked too
+    energy = SmoothnessEnergy(encoding, _corridor(), positions, RADIUS, curvature_limit=0.25)
     return energy, positions
 
 
@@ -84,7 +85,7 @@ def _residuals(energy: SmoothnessEnergy, positions: np.ndarray) -> np.ndarray:
     points = energy.encoding.control_points(positions)
     derivatives = energy.curvature_nodes.at(points)
     components = np.concatenate([d.T for d in derivatives[1:]])
-    geometric = np.asarray(energy._residuals(components).real).reshape(-1)
+    geometric = np.asarray(energy._residuals(components)).reshape(-1)
     return np.concatenate([geometric, energy._clearance(points)[0]])
 
 
@@ -111,6 +112,9 @@ def test_the_gradient_is_half_the_energys_finite_difference_gradient(kind: str) 
     value, _, gradient = energy.evaluate(positions)
     assert value == pytest.approx(energy.energy(positions), rel=1e-12)
     assert np.count_nonzero(energy.room < energy.margin) >= 3  # the barrier is active
+    points = energy.encoding.control_points(positions)
+    components = np.concatenate([d.T for d in energy.curvature_nodes.at(points)[1:]])
+    assert np.count_nonzero(energy._residuals(components)[5]) >= 1  # so is the limit's row
     if kind == "composite_with_start_pose":
         assert energy.encoding.layout.scalar_rows.size == 2  # a and b of the start
     numeric = _central(energy.energy, positions, 1e-6)

@@ -13,8 +13,8 @@ with ``l`` the robot's scale (the route margin: the robot radius, at least two c
 the swarm curve's length, ``S_0`` the first three terms on the swarm's curve (at least
 ``FLOOR``: so long and short paths are weighed alike), ``d`` the robot disc's exact clearance
 on the map as given (:func:`~planner_core.maps.clearance.nearest_obstacles`), ``m`` a margin of
-``MARGIN_CELLS`` cells
-and ``k`` the curvature limit (``docs/design.md``, "The refinement"). The first three terms
+``MARGIN_CELLS`` cells and ``k`` the curvature limit (``docs/design.md``, "The
+refinement"). The first three terms
 are the bending energy, the variation of the curvature and a soft peak of it; the fourth
 shortens the curve and fixes its parametrisation (every other term is geometric, so sliding
 control points along the curve would cost nothing); the last two keep the curve off the
@@ -25,7 +25,7 @@ clearance towards an obstacle (conservative advancement), so the curve never jum
 position and first three derivatives at its node, which are linear in the control points. A
 node of the composite curve sees six control points (a single Bezier curve all of them), so
 the Gauss-Newton matrix is assembled from one small block per node: the residuals' partial
-derivatives (a complex step, exact to rounding, vectorised over the nodes) times the local
+derivatives (in closed form, vectorised over the nodes) times the local
 basis. The curvature terms are taken at Gauss-Legendre nodes of every piece, the clearance at
 points every ``CLEARANCE_SPACING_CELLS`` cells of the curve (at most ``CLEARANCE_SPACING_SCALE``
 of the robot's scale); only the points that may be within the lookout of an obstacle are
@@ -64,9 +64,11 @@ PEAK = 1.0
 GAUGE = 0.3
 FLOOR = 1e-3
 REACH = 0.3
-BARRIER = 1.0
+# soft: the steps' cut-back keeps the curve off the obstacles, the barrier only says how
+# close it may settle (B = 1 held curves away from room the comparator of bench/smoothness.py
+# then used: its max |kappa| 1.006 of ours on 40 pairs, 1.000 with 0.3)
+BARRIER = 0.3
 LIMIT = 1.0e3
-STEP = 1e-30
 MAX_ITERATIONS = 30
 TOLERANCE = 1e-3
 STEP_FRACTIONS = (1.0, 0.5, 0.25)
@@ -197,7 +199,7 @@ class SmoothnessEnergy:
         # smoothness (at least FLOOR), so every path, long or short, is scaled alike
         self.norm = 1.0
         components = np.concatenate([d.T for d in self.curvature_nodes.at(points)[1:]])
-        start = self._residuals(components).real[:3]
+        start = self._residuals(components)[:3]
         self.norm = 1.0 / max(float(np.sum(start * start)), FLOOR)
         # sqrt(B ds / l) at every clearance node
         self.barrier_root = np.sqrt(self.norm * BARRIER / self.scale * self.clearance_nodes.weights)
@@ -234,7 +236,7 @@ class SmoothnessEnergy:
         points = self.encoding.control_points(positions)
         derivatives = self.curvature_nodes.at(points)
         components = np.concatenate([d.T for d in derivatives[1:]])
-        values = self._residuals(components).real
+        values = self._residuals(components)
         # a node whose clearance where it was last measured, less how far it has moved
         # since, is still beyond the margin adds nothing (the clearance is 1-Lipschitz):
         # only the others are measured
@@ -274,18 +276,58 @@ class SmoothnessEnergy:
 
     def _geometric(self, derivatives: FloatArray) -> tuple[FloatArray, FloatArray]:
         """The geometric residuals at every curvature node and their partial derivatives in
-        the first three derivatives there: ``(R, M)`` and ``(R, M, 3, 2)``."""
+        the first three derivatives there: ``(R, M)`` and ``(R, M, 3, 2)``.
+
+        With ``S = |P'|^2``, ``C = P' x P''``, ``D = P' . P''`` and ``F = P' x P'''`` at a
+        node, the residuals are powers of ``S`` times ``C``, ``C^2``, ``F`` and ``C D``
+        (Eq. 5 and its derivative in the arc length, times the root of ``ds``), so their
+        partials follow from those of ``S``, ``C``, ``D`` and ``F``, linear in the
+        components."""
         components = np.concatenate([d.T for d in derivatives[1:]])  # x', y', x'', ...
-        values = self._residuals(components).real
-        # one complex step in each of the six components, all at once: (6, 6, M)
-        shifted = np.repeat(components[:, None, :], 6, axis=1).astype(np.complex128)
-        shifted[np.arange(6), np.arange(6)] += 1j * STEP
-        partial = np.moveaxis(self._residuals(shifted).imag, 1, 0) / STEP  # (6, R, M)
+        values = self._residuals(components)
+        a, b, c, d, e, f = components
+        zero = np.zeros_like(a)
+        d_speed = np.stack([2.0 * a, 2.0 * b, zero, zero, zero, zero])  # dS: (6, M)
+        d_cross = np.stack([d, -c, -b, a, zero, zero])
+        d_dot = np.stack([c, d, a, b, zero, zero])
+        d_cross13 = np.stack([f, -e, zero, zero, -b, a])
+        speed_sq = a * a + b * b
+        cross, dot, cross13 = a * d - b * c, a * c + b * d, a * f - b * e
+        root = np.sqrt(self.norm * self.curvature_nodes.weights)
+        quarter = speed_sq**-0.25
+        power = {k: quarter**k for k in (3, 5, 7, 9, 11, 15)}  # S^(-k/4)
+        scale = self.scale
+        rows = [
+            math.sqrt(scale) * root * (d_cross * power[5] - 1.25 * cross * power[9] * d_speed),
+            math.sqrt(VARIATION * scale**3)
+            * root
+            * (
+                d_cross13 * power[7]
+                - 1.75 * cross13 * power[11] * d_speed
+                - 3.0 * (d_cross * dot + cross * d_dot) * power[11]
+                + 8.25 * cross * dot * power[15] * d_speed
+            ),
+            math.sqrt(PEAK * scale**3)
+            * root
+            * (2.0 * cross * d_cross * power[11] - 2.75 * cross * cross * power[15] * d_speed),
+        ]
+        gauge = math.sqrt(GAUGE) / self.length * np.sqrt(self.curvature_nodes.weights)
+        rows.append(np.stack([gauge, zero, zero, zero, zero, zero]))
+        rows.append(np.stack([zero, gauge, zero, zero, zero, zero]))
+        if self.limit is not None:
+            active = np.abs(cross) * power[5] * quarter > self.limit  # |kappa| over the limit
+            over = (
+                np.sign(cross) * d_cross * power[5]
+                - 1.25 * np.abs(cross) * power[9] * d_speed
+                - 0.25 * self.limit * power[3] * d_speed
+            )
+            rows.append(np.where(active, math.sqrt(LIMIT * scale) * root * over, 0.0))
+        partial = np.stack(rows, axis=1)  # (6, R, M)
         return values, np.moveaxis(partial.reshape(3, 2, *values.shape), (0, 1), (2, 3))
 
-    def _residuals(self, components: NDArray[np.generic]) -> NDArray[np.generic]:
+    def _residuals(self, components: FloatArray) -> FloatArray:
         """Bending, variation, peak, gauge (two) and limit residuals from ``[x', y', x'', y'',
-        x''', y''']`` (complex-safe, so a complex step gives their partial derivatives)."""
+        x''', y''']``."""
         x1, y1, x2, y2, x3, y3 = components
         weights, scale = self.curvature_nodes.weights, self.scale
         speed_sq = x1 * x1 + y1 * y1
@@ -305,8 +347,7 @@ class SmoothnessEnergy:
             gauge * y1,
         ]
         if self.limit is not None:
-            sign = np.sign(kappa.real)
-            over = np.where(np.abs(kappa.real) > self.limit, sign * kappa - self.limit, 0.0)
+            over = np.where(np.abs(kappa) > self.limit, np.abs(kappa) - self.limit, 0.0)
             rows.append(math.sqrt(LIMIT * scale) * root_ds * over)
         return np.stack(rows)
 
