@@ -11,9 +11,10 @@ over the same particle (so the end headings and curvatures stay held by construc
 
 with ``l`` the robot's scale (the route margin: the robot radius, at least two cells), ``L_0``
 the swarm curve's length, ``S_0`` the first three terms on the swarm's curve (at least
-``FLOOR``: so long and short paths are weighed alike), ``d`` the clearance from the planning grid's
-:class:`~planner_core.maps.distance.DistanceField`, ``m`` a margin of ``MARGIN_CELLS`` cells
-and ``k`` the curvature limit (``docs/design.md``, "The refinement"). The first three terms
+``FLOOR``: so long and short paths are weighed alike), ``d`` the robot disc's exact clearance
+on the map as given (:func:`~planner_core.maps.clearance.nearest_obstacles`), ``m`` a margin of
+``MARGIN_CELLS`` cells and ``k`` the curvature limit (``docs/design.md``, "The
+refinement"). The first three terms
 are the bending energy, the variation of the curvature and a soft peak of it; the fourth
 shortens the curve and fixes its parametrisation (every other term is geometric, so sliding
 control points along the curve would cost nothing); the last two keep the curve off the
@@ -24,9 +25,11 @@ clearance towards an obstacle (conservative advancement), so the curve never jum
 position and first three derivatives at its node, which are linear in the control points. A
 node of the composite curve sees six control points (a single Bezier curve all of them), so
 the Gauss-Newton matrix is assembled from one small block per node: the residuals' partial
-derivatives (a complex step, exact to rounding, vectorised over the nodes) times the local
+derivatives (in closed form, vectorised over the nodes) times the local
 basis. The curvature terms are taken at Gauss-Legendre nodes of every piece, the clearance at
-points every half cell of the curve.
+points every ``CLEARANCE_SPACING_CELLS`` cells of the curve (at most ``CLEARANCE_SPACING_SCALE``
+of the robot's scale); only the points that may be within the lookout of an obstacle are
+measured again after a step.
 
 The result is a proposal: the planner's exact verdict decides (a refined curve that collides,
 turns back or breaks the curvature limit is not returned).
@@ -40,8 +43,9 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.sparse import csr_array
 
-from planner_core.geometry.curves import Encoding
+from planner_core.geometry.curves import Encoding, bezier_basis
 from planner_core.maps.clearance import nearest_obstacles
 from planner_core.maps.grid import GridMap
 
@@ -54,14 +58,17 @@ CLEARANCE_SPACING_CELLS = 2.0
 CLEARANCE_SPACING_SCALE = 0.25
 MARGIN_CELLS = 0.5
 LOOKOUT_CELLS = 2.0
+SLACK_CELLS = 4.0
 VARIATION = 0.5
 PEAK = 1.0
 GAUGE = 0.3
 FLOOR = 1e-3
 REACH = 0.3
-BARRIER = 1.0
+# soft: the steps' cut-back keeps the curve off the obstacles, the barrier only says how
+# close it may settle (B = 1 held curves away from room the comparator of bench/smoothness.py
+# then used: its max |kappa| 1.006 of ours on 40 pairs, 1.000 with 0.3)
+BARRIER = 0.3
 LIMIT = 1.0e3
-STEP = 1e-30
 MAX_ITERATIONS = 30
 TOLERANCE = 1e-3
 STEP_FRACTIONS = (1.0, 0.5, 0.25)
@@ -86,33 +93,72 @@ class _Nodes:
     def __init__(self, encoding: Encoding, t: FloatArray, weights: FloatArray, orders: int):
         self.t, self.weights = t, weights
         count = encoding.count
-        dense = np.stack([encoding.basis(t, k) for k in range(orders)])
-        support = np.abs(dense).sum(axis=0) > 1e-14 * float(np.abs(dense).max())
+        # each Bezier piece's control points are a few consecutive curve control points
+        # (all of them for a single curve): the basis at a node is its piece's Bernstein
+        # basis (Eqs. 3-4) times the piece's matrix over those
+        pieces = encoding.piece_matrix()  # (P, n + 1, K)
+        support = np.abs(pieces).max(axis=1) > 1e-14 * float(np.abs(pieces).max())
         first = np.argmax(support, axis=1)
         last = count - 1 - np.argmax(support[:, ::-1], axis=1)
         self.width = int(np.max(last - first)) + 1
         first = np.minimum(first, count - self.width)
-        self.columns = first[:, None] + np.arange(self.width)  # (M, width)
-        self.basis = np.stack([b[np.arange(t.size)[:, None], self.columns] for b in dense], axis=1)
+        local = np.take_along_axis(
+            pieces, (first[:, None] + np.arange(self.width))[:, None, :], axis=2
+        )  # (P, n + 1, width)
+        breaks = encoding.breaks
+        piece = np.clip(np.searchsorted(breaks, t, side="right") - 1, 0, len(pieces) - 1)
+        span = breaks[piece + 1] - breaks[piece]
+        u = (t - breaks[piece]) / span
+        degree = pieces.shape[1] - 1
+        self.columns = first[piece][:, None] + np.arange(self.width)  # (M, width)
+        self.basis = np.stack(
+            [
+                np.einsum("mi,miw->mw", bezier_basis(degree, u, k), local[piece])
+                / span[:, None] ** k
+                for k in range(orders)
+            ],
+            axis=1,
+        )  # (M, orders, width)
+        first = first[piece]
         # the unknowns (x_0, y_0, x_1, ...) of each node's control points, and the places of
         # each node's block in the (2 K, 2 K) normal matrix
         unknowns = (2 * first[:, None] + np.arange(2 * self.width)).astype(np.int64)
         self.unknowns = unknowns
         self.places = (unknowns[:, :, None] * (2 * count) + unknowns[:, None, :]).reshape(-1)
+        # the same rows as one sparse matrix, derivative by derivative: (orders M, K)
+        rows = orders * t.size
+        self.matrix = csr_array(
+            (
+                self.basis.transpose(1, 0, 2).reshape(-1),
+                np.tile(self.columns, (orders, 1)).reshape(-1),
+                np.arange(0, rows * self.width + 1, self.width),
+            ),
+            shape=(rows, count),
+        )
+        self.orders = orders
 
     def at(self, points: FloatArray) -> FloatArray:
         """``(orders, M, 2)``: the curve of ``points`` and its derivatives at the nodes."""
-        return np.asarray(np.matmul(self.basis, points[self.columns]).transpose(1, 0, 2))
+        return np.asarray(self.matrix @ points).reshape(self.orders, self.t.size, 2)
 
     def add(
-        self, jacobian: FloatArray, residuals: FloatArray, normal: FloatArray, gradient: FloatArray
+        self,
+        jacobian: FloatArray,
+        residuals: FloatArray,
+        normal: FloatArray,
+        gradient: FloatArray,
+        which: NDArray[np.intp] | None = None,
     ) -> None:
         """Add ``J^T J`` and ``J^T r`` of residuals ``(M, R)`` with Jacobians ``(M, R, 2 width)``
-        in the unknowns of each node's control points."""
+        in the unknowns of each node's control points (of the nodes ``which``, default all)."""
         blocks = np.matmul(jacobian.transpose(0, 2, 1), jacobian)
         pulls = np.matmul(jacobian.transpose(0, 2, 1), residuals[:, :, None])[..., 0]
-        normal += np.bincount(self.places, blocks.reshape(-1), normal.size).reshape(normal.shape)
-        gradient += np.bincount(self.unknowns.reshape(-1), pulls.reshape(-1), gradient.size)
+        unknowns, places = self.unknowns, self.places
+        if which is not None:
+            unknowns = unknowns[which]
+            places = (unknowns[:, :, None] * gradient.size + unknowns[:, None, :]).reshape(-1)
+        normal += np.bincount(places, blocks.reshape(-1), normal.size).reshape(normal.shape)
+        gradient += np.bincount(unknowns.reshape(-1), pulls.reshape(-1), gradient.size)
 
 
 class SmoothnessEnergy:
@@ -134,6 +180,7 @@ class SmoothnessEnergy:
         self.scale = scale
         self.margin = MARGIN_CELLS * grid.cell_size
         self.lookout = LOOKOUT_CELLS * grid.cell_size
+        self.slack = SLACK_CELLS * grid.cell_size
         self.limit = curvature_limit
         self.count = encoding.count
         pieces, order = encoding.piece_matrix().shape[:2]
@@ -145,11 +192,14 @@ class SmoothnessEnergy:
         spacing = min(CLEARANCE_SPACING_CELLS * grid.cell_size, CLEARANCE_SPACING_SCALE * scale)
         t, weights = _even_nodes(encoding.breaks, math.ceil(self.length / spacing) + 1)
         self.clearance_nodes = _Nodes(encoding, t, weights * self.length, 1)
+        # where each clearance node was last measured, and a lower bound of its clearance
+        self.anchors = np.zeros((t.size, 2))
+        self.bounds = np.full(t.size, -math.inf)
         # the smoothness terms and the barriers are measured against the swarm curve's own
         # smoothness (at least FLOOR), so every path, long or short, is scaled alike
         self.norm = 1.0
         components = np.concatenate([d.T for d in self.curvature_nodes.at(points)[1:]])
-        start = self._residuals(components).real[:3]
+        start = self._residuals(components)[:3]
         self.norm = 1.0 / max(float(np.sum(start * start)), FLOOR)
         # sqrt(B ds / l) at every clearance node
         self.barrier_root = np.sqrt(self.norm * BARRIER / self.scale * self.clearance_nodes.weights)
@@ -172,8 +222,10 @@ class SmoothnessEnergy:
         nodes.add(jacobian, values.T, normal, gradient)
         barrier, slope = self._clearance(points)
         near = self.clearance_nodes
-        outer = slope[:, None, :] * near.basis[:, 0, :, None]  # (M, width, 2)
-        near.add(outer.reshape(near.t.size, 1, -1), barrier[:, None], normal, gradient)
+        active = np.flatnonzero(barrier)  # the others add nothing
+        outer = slope[active, None, :] * near.basis[active, 0, :, None]  # (A, width, 2)
+        jacobian = outer.reshape(active.size, 1, 2 * near.width)
+        near.add(jacobian, barrier[active, None], normal, gradient, active)
         self.layout = self._layout_jacobian(positions)
         self.points = points
         energy = float(np.sum(values * values) + barrier @ barrier)
@@ -184,15 +236,15 @@ class SmoothnessEnergy:
         points = self.encoding.control_points(positions)
         derivatives = self.curvature_nodes.at(points)
         components = np.concatenate([d.T for d in derivatives[1:]])
-        values = self._residuals(components).real
-        # a node whose clearance at the last evaluate, less how far it has moved, is still
-        # beyond the margin adds nothing (the clearance is 1-Lipschitz): only the others are
-        # measured
+        values = self._residuals(components)
+        # a node whose clearance where it was last measured, less how far it has moved
+        # since, is still beyond the margin adds nothing (the clearance is 1-Lipschitz):
+        # only the others are measured
         position = self.clearance_nodes.at(points)[0]
-        moved = np.hypot(*(position - self.clearance_points).T)
-        near = np.minimum(self.room, self.lookout) - moved < self.margin
+        moved = np.hypot(*(position - self.anchors).T)
+        near = self.bounds - moved < self.margin
         distance = np.full(position.shape[0], math.inf)
-        reach = self.offset + self.lookout
+        reach = self.offset + self.margin
         distance[near] = nearest_obstacles(self.obstacles, position[near], reach)[0] - self.offset
         barrier = self._barrier(distance)
         return float(np.sum(values * values) + barrier @ barrier)
@@ -205,7 +257,7 @@ class SmoothnessEnergy:
         the curve moves in full."""
         near = self.clearance_nodes
         change = (self.layout @ step).reshape(self.count, 2)
-        shift = np.matmul(near.basis[:, 0, None, :], change[near.columns])[:, 0]  # (M, 2)
+        shift = near.at(change)[0]  # (M, 2)
         towards = -np.einsum("mc,mc->m", shift, self.away)
         approaching = towards > 0
         allowed = np.ones(near.t.size)
@@ -224,20 +276,58 @@ class SmoothnessEnergy:
 
     def _geometric(self, derivatives: FloatArray) -> tuple[FloatArray, FloatArray]:
         """The geometric residuals at every curvature node and their partial derivatives in
-        the first three derivatives there: ``(R, M)`` and ``(R, M, 3, 2)``."""
+        the first three derivatives there: ``(R, M)`` and ``(R, M, 3, 2)``.
+
+        With ``S = |P'|^2``, ``C = P' x P''``, ``D = P' . P''`` and ``F = P' x P'''`` at a
+        node, the residuals are powers of ``S`` times ``C``, ``C^2``, ``F`` and ``C D``
+        (Eq. 5 and its derivative in the arc length, times the root of ``ds``), so their
+        partials follow from those of ``S``, ``C``, ``D`` and ``F``, linear in the
+        components."""
         components = np.concatenate([d.T for d in derivatives[1:]])  # x', y', x'', ...
-        values = self._residuals(components).real
-        partial = np.empty((6, *values.shape))
-        for c in range(6):
-            shifted = components.astype(np.complex128)
-            shifted[c] += 1j * STEP
-            partial[c] = self._residuals(shifted).imag
-        partial /= STEP
+        values = self._residuals(components)
+        a, b, c, d, e, f = components
+        zero = np.zeros_like(a)
+        d_speed = np.stack([2.0 * a, 2.0 * b, zero, zero, zero, zero])  # dS: (6, M)
+        d_cross = np.stack([d, -c, -b, a, zero, zero])
+        d_dot = np.stack([c, d, a, b, zero, zero])
+        d_cross13 = np.stack([f, -e, zero, zero, -b, a])
+        speed_sq = a * a + b * b
+        cross, dot, cross13 = a * d - b * c, a * c + b * d, a * f - b * e
+        root = np.sqrt(self.norm * self.curvature_nodes.weights)
+        quarter = speed_sq**-0.25
+        power = {k: quarter**k for k in (3, 5, 7, 9, 11, 15)}  # S^(-k/4)
+        scale = self.scale
+        rows = [
+            math.sqrt(scale) * root * (d_cross * power[5] - 1.25 * cross * power[9] * d_speed),
+            math.sqrt(VARIATION * scale**3)
+            * root
+            * (
+                d_cross13 * power[7]
+                - 1.75 * cross13 * power[11] * d_speed
+                - 3.0 * (d_cross * dot + cross * d_dot) * power[11]
+                + 8.25 * cross * dot * power[15] * d_speed
+            ),
+            math.sqrt(PEAK * scale**3)
+            * root
+            * (2.0 * cross * d_cross * power[11] - 2.75 * cross * cross * power[15] * d_speed),
+        ]
+        gauge = math.sqrt(GAUGE) / self.length * np.sqrt(self.curvature_nodes.weights)
+        rows.append(np.stack([gauge, zero, zero, zero, zero, zero]))
+        rows.append(np.stack([zero, gauge, zero, zero, zero, zero]))
+        if self.limit is not None:
+            active = np.abs(cross) * power[5] * quarter > self.limit  # |kappa| over the limit
+            over = (
+                np.sign(cross) * d_cross * power[5]
+                - 1.25 * np.abs(cross) * power[9] * d_speed
+                - 0.25 * self.limit * power[3] * d_speed
+            )
+            rows.append(np.where(active, math.sqrt(LIMIT * scale) * root * over, 0.0))
+        partial = np.stack(rows, axis=1)  # (6, R, M)
         return values, np.moveaxis(partial.reshape(3, 2, *values.shape), (0, 1), (2, 3))
 
-    def _residuals(self, components: NDArray[np.generic]) -> NDArray[np.generic]:
+    def _residuals(self, components: FloatArray) -> FloatArray:
         """Bending, variation, peak, gauge (two) and limit residuals from ``[x', y', x'', y'',
-        x''', y''']`` (complex-safe, so a complex step gives their partial derivatives)."""
+        x''', y''']``."""
         x1, y1, x2, y2, x3, y3 = components
         weights, scale = self.curvature_nodes.weights, self.scale
         speed_sq = x1 * x1 + y1 * y1
@@ -257,25 +347,36 @@ class SmoothnessEnergy:
             gauge * y1,
         ]
         if self.limit is not None:
-            sign = np.sign(kappa.real)
-            over = np.where(np.abs(kappa.real) > self.limit, sign * kappa - self.limit, 0.0)
+            over = np.where(np.abs(kappa) > self.limit, np.abs(kappa) - self.limit, 0.0)
             rows.append(math.sqrt(LIMIT * scale) * root_ds * over)
         return np.stack(rows)
 
     def _clearance(self, points: FloatArray) -> tuple[FloatArray, FloatArray]:
         """``sqrt(B ds / l) (m - d)_+ / m`` at every clearance node and its gradient in the
-        node's position; keeps each node's clearance and direction away from obstacles."""
+        node's position; keeps each node's clearance (``inf`` beyond the lookout) and
+        direction away from obstacles.
+
+        Only the nodes that may be within the lookout are measured: a node's clearance, at
+        most ``SLACK_CELLS`` beyond the lookout where it was last measured, less how far it
+        has moved since, bounds it from below (the clearance is 1-Lipschitz)."""
         position = self.clearance_nodes.at(points)[0]
-        reach = self.offset + self.lookout
-        distance, nearest = nearest_obstacles(self.obstacles, position, reach)
-        away = position - nearest
+        moved = np.hypot(*(position - self.anchors).T)
+        near = np.flatnonzero(self.bounds - moved <= self.lookout)
+        reach = self.offset + self.lookout + self.slack
+        distance, nearest = nearest_obstacles(self.obstacles, position[near], reach)
+        self.anchors[near] = position[near]
+        self.bounds[near] = np.minimum(distance - self.offset, self.lookout + self.slack)
+        room = np.full(position.shape[0], math.inf)
+        gradient = np.zeros_like(position)
+        within = distance - self.offset <= self.lookout
+        away = (position[near] - nearest)[within]
         norm = np.maximum(np.hypot(away[:, 0], away[:, 1]), 1e-12)
-        gradient = away / norm[:, None]
-        distance = distance - self.offset
-        self.room, self.away, self.clearance_points = distance, gradient, position
-        active = distance < self.margin
+        room[near[within]] = distance[within] - self.offset
+        gradient[near[within]] = away / norm[:, None]
+        self.room, self.away, self.clearance_points = room, gradient, position
+        active = room < self.margin
         slope = np.where(active, -self.barrier_root / self.margin, 0.0)[:, None] * gradient
-        return self._barrier(distance), slope
+        return self._barrier(room), slope
 
     def _barrier(self, distance: FloatArray) -> FloatArray:
         """``sqrt(B ds / l) (m - d)_+ / m`` at every clearance node (``d`` beyond the radius)."""
