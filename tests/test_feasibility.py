@@ -8,7 +8,13 @@ import pytest
 from planner_core.geometry.bezier import evaluate
 from planner_core.maps.clearance import clearance, nearest_obstacles, point_clearances
 from planner_core.maps.collision import ObstacleField, segment_violations
-from planner_core.maps.curve_check import CurveCheck, check_disc, check_pieces
+from planner_core.maps.curve_check import (
+    CurveCheck,
+    _dense_sample_counts,
+    check_disc,
+    check_pieces,
+    dense_sample_count,
+)
 from planner_core.maps.grid import GridMap
 
 
@@ -181,3 +187,14 @@ def test_disc_verdict_matches_dense_clearance(paper_map: GridMap) -> None:
     free_line = np.array([[[65.0, 2.0], [65.0, 8.0]]])  # 5 from blocked cell 7 (x 70-80)
     assert check_disc(paper_map, free_line, np.array([0.0, 1.0]), 4.9).feasible
     assert not check_disc(paper_map, free_line, np.array([0.0, 1.0]), 5.1).feasible
+
+
+def test_the_pieces_sample_counts_are_each_pieces_own() -> None:
+    """The coarse level's sample counts, taken for every piece at once, are
+    :func:`dense_sample_count` of each piece (a straight piece needs 2)."""
+    rng = np.random.default_rng(4)
+    pieces = rng.normal(size=(12, 6, 2)) * rng.uniform(0.01, 10.0, size=(12, 1, 1))
+    pieces[3] = np.linspace([0.0, 0.0], [5.0, 1.0], 6)  # a segment: no second derivative
+    for chord in (1e-4, 0.01, 1.0):
+        expected = [dense_sample_count(piece, chord) for piece in pieces]
+        assert _dense_sample_counts(pieces, chord).tolist() == expected

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from planner_core.geometry.bezier import derivative_control_points, evaluate
+from planner_core.geometry.bezier import bernstein, derivative_control_points, evaluate
 from planner_core.maps.clearance import clearance, segment_clearances
 from planner_core.maps.collision import segment_violations, segments_violations
 from planner_core.maps.grid import GridMap
@@ -60,6 +60,15 @@ def dense_sample_count(control_points: ArrayLike, chord_tolerance: float) -> int
         return 2
     dt = math.sqrt(8.0 * chord_tolerance / bound)
     return int(min(4_000_001, max(2, math.ceil(1.0 / dt) + 1)))
+
+
+def _dense_sample_counts(pieces: FloatArray, chord_tolerance: float) -> NDArray[np.int64]:
+    """:func:`dense_sample_count` of every piece ``(P, n + 1, 2)`` at once."""
+    second = derivative_control_points(pieces, 2)
+    bound = np.max(np.linalg.norm(second, axis=-1), axis=-1)
+    with np.errstate(divide="ignore"):
+        steps = np.ceil(1.0 / np.sqrt(8.0 * chord_tolerance / bound)) + 1
+    return np.where(bound == 0.0, 2, np.clip(steps, 2, 4_000_001)).astype(np.int64)
 
 
 def check_pieces(
@@ -163,18 +172,24 @@ class _Coarse:
         self.chord = 0.01 * grid.cell_size if coarse_chord is None else coarse_chord
         polygon = np.linalg.norm(np.diff(self.pieces, axis=-2), axis=-1).sum(axis=-1)
         self.steps = np.ceil(polygon / (0.5 * grid.cell_size)).astype(np.int64) + 1
-        self.u = [
-            np.linspace(0.0, 1.0, max(dense_sample_count(p, self.chord), int(n)))
-            for p, n in zip(self.pieces, self.steps, strict=True)
-        ]
-        samples = [evaluate(p, u) for p, u in zip(self.pieces, self.u, strict=True)]
-        self.points = np.concatenate(samples)
-        self.starts = np.concatenate([c[:-1] for c in samples])
-        self.ends = np.concatenate([c[1:] for c in samples])
-        self.owner = np.concatenate([np.full(u.size - 1, j) for j, u in enumerate(self.u)])
-        self.left = np.concatenate([u[:-1] for u in self.u])
-        self.right = np.concatenate([u[1:] for u in self.u])
-        self.count = sum(u.size for u in self.u)
+        counts = np.maximum(_dense_sample_counts(self.pieces, self.chord), self.steps)
+        # every piece's parameters 0, 1 / (n - 1), .., 1 in one array, piece by piece (as
+        # np.linspace makes them)
+        owner = np.repeat(np.arange(counts.size), counts)
+        index = np.arange(owner.size) - np.repeat(np.cumsum(counts) - counts, counts)
+        u = index * (1.0 / (counts - 1))[owner]
+        last = np.cumsum(counts) - 1  # each piece's last sample starts no segment
+        u[last] = 1.0
+        degree = self.pieces.shape[1] - 1
+        self.points = np.einsum("mi,mid->md", bernstein(degree, u), self.pieces[owner])  # Eq. 1
+        segment = np.ones(owner.size, dtype=bool)
+        segment[last] = False
+        self.starts = self.points[segment]
+        self.ends = self.points[np.flatnonzero(segment) + 1]
+        self.owner = owner[segment]
+        self.left = u[segment]
+        self.right = u[np.flatnonzero(segment) + 1]
+        self.count = int(owner.size)
 
     def resampled(
         self,
