@@ -10,10 +10,10 @@ from planner_core.maps.clearance import clearance, nearest_obstacles, point_clea
 from planner_core.maps.collision import ObstacleField, segment_violations
 from planner_core.maps.curve_check import (
     CurveCheck,
-    _dense_sample_counts,
     check_disc,
     check_pieces,
     dense_sample_count,
+    dense_sample_counts,
 )
 from planner_core.maps.grid import GridMap
 
@@ -189,12 +189,27 @@ def test_disc_verdict_matches_dense_clearance(paper_map: GridMap) -> None:
     assert not check_disc(paper_map, free_line, np.array([0.0, 1.0]), 5.1).feasible
 
 
-def test_the_pieces_sample_counts_are_each_pieces_own() -> None:
-    """The coarse level's sample counts, taken for every piece at once, are
-    :func:`dense_sample_count` of each piece (a straight piece needs 2)."""
+def test_the_sample_counts_keep_every_piece_within_the_chord_of_its_polyline() -> None:
+    """Taken for many pieces at once, each piece's samples keep it within the chord
+    tolerance of its polyline (measured at 9 points inside every segment); a straight piece
+    needs 2; one piece alone gets the same count."""
     rng = np.random.default_rng(4)
     pieces = rng.normal(size=(12, 6, 2)) * rng.uniform(0.01, 10.0, size=(12, 1, 1))
     pieces[3] = np.linspace([0.0, 0.0], [5.0, 1.0], 6)  # a segment: no second derivative
-    for chord in (1e-4, 0.01, 1.0):
-        expected = [dense_sample_count(piece, chord) for piece in pieces]
-        assert _dense_sample_counts(pieces, chord).tolist() == expected
+    for chord in (1e-3, 0.01, 1.0):
+        counts = dense_sample_counts(pieces, chord)
+        assert counts[3] == 2
+        for piece, count in zip(pieces, counts, strict=True):
+            assert dense_sample_count(piece, chord) == count
+            u = np.linspace(0.0, 1.0, count)
+            ends = evaluate(piece, u)
+            inside = np.linspace(0.0, 1.0, 11)[1:-1]
+            between = u[:-1, None] + np.diff(u)[:, None] * inside  # (segments, 9)
+            points = evaluate(piece, between.reshape(-1)).reshape(*between.shape, 2)
+            start, direction = ends[:-1, None], (ends[1:] - ends[:-1])[:, None]
+            along = np.sum((points - start) * direction, axis=-1) / np.maximum(
+                np.sum(direction * direction, axis=-1), 1e-300
+            )
+            nearest = start + np.clip(along, 0.0, 1.0)[..., None] * direction
+            gap = np.linalg.norm(points - nearest, axis=-1)
+            assert gap.max() <= chord * (1 + 1e-9)

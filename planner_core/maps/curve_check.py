@@ -23,7 +23,14 @@ from planner_core.maps.clearance import clearance, segment_clearances
 from planner_core.maps.collision import segment_violations, segments_violations
 from planner_core.maps.grid import GridMap
 
-__all__ = ["CurveCheck", "check_curve", "check_disc", "check_pieces", "dense_sample_count"]
+__all__ = [
+    "CurveCheck",
+    "check_curve",
+    "check_disc",
+    "check_pieces",
+    "dense_sample_count",
+    "dense_sample_counts",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -47,28 +54,24 @@ class CurveCheck:
     min_clearance: float
 
 
-def dense_sample_count(control_points: ArrayLike, chord_tolerance: float) -> int:
-    """Samples needed so that the curve stays within ``chord_tolerance`` of its polyline.
+def dense_sample_counts(control_points: ArrayLike, chord_tolerance: float) -> NDArray[np.int64]:
+    """Samples each curve ``(..., n + 1, 2)`` needs so that it stays within
+    ``chord_tolerance`` of its polyline.
 
     Between samples ``dt`` apart a curve deviates from its chord by at most
     ``dt^2 / 8 * max|P''|``, and ``max|P''|`` is bounded by the largest second-derivative
     control point (convex hull property).
     """
-    second = derivative_control_points(control_points, 2)
-    bound = float(np.max(np.linalg.norm(second, axis=-1)))
-    if bound == 0.0:
-        return 2
-    dt = math.sqrt(8.0 * chord_tolerance / bound)
-    return int(min(4_000_001, max(2, math.ceil(1.0 / dt) + 1)))
-
-
-def _dense_sample_counts(pieces: FloatArray, chord_tolerance: float) -> NDArray[np.int64]:
-    """:func:`dense_sample_count` of every piece ``(P, n + 1, 2)`` at once."""
-    second = derivative_control_points(pieces, 2)
+    second = derivative_control_points(np.asarray(control_points, dtype=np.float64), 2)
     bound = np.max(np.linalg.norm(second, axis=-1), axis=-1)
     with np.errstate(divide="ignore"):
         steps = np.ceil(1.0 / np.sqrt(8.0 * chord_tolerance / bound)) + 1
     return np.where(bound == 0.0, 2, np.clip(steps, 2, 4_000_001)).astype(np.int64)
+
+
+def dense_sample_count(control_points: ArrayLike, chord_tolerance: float) -> int:
+    """:func:`dense_sample_counts` of one curve ``(n + 1, 2)``."""
+    return int(dense_sample_counts(control_points, chord_tolerance))
 
 
 def check_pieces(
@@ -172,7 +175,7 @@ class _Coarse:
         self.chord = 0.01 * grid.cell_size if coarse_chord is None else coarse_chord
         polygon = np.linalg.norm(np.diff(self.pieces, axis=-2), axis=-1).sum(axis=-1)
         self.steps = np.ceil(polygon / (0.5 * grid.cell_size)).astype(np.int64) + 1
-        counts = np.maximum(_dense_sample_counts(self.pieces, self.chord), self.steps)
+        counts = np.maximum(dense_sample_counts(self.pieces, self.chord), self.steps)
         # every piece's parameters 0, 1 / (n - 1), .., 1 in one array, piece by piece (as
         # np.linspace makes them)
         owner = np.repeat(np.arange(counts.size), counts)

@@ -29,6 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import minimize
 
+from planner_core.geometry.bezier import curvature, curvature_derivative
 from planner_core.geometry.curves import Encoding, SampledCurve
 from planner_core.geometry.smoothness import sign_changes
 from planner_core.maps.clearance import nearest_obstacles
@@ -113,14 +114,10 @@ class _Epigraph:
             4, m, count, 2
         )
         p0, p1, p2, p3 = (d[order].transpose(1, 0, 2) for order in range(4))
-        speed_sq = p1[..., 0] ** 2 + p1[..., 1] ** 2
-        rate = np.sqrt(speed_sq)
+        rate = np.hypot(p1[..., 0], p1[..., 1])
         length = rate @ self.curve.weights
-        cross12 = p1[..., 0] * p2[..., 1] - p1[..., 1] * p2[..., 0]
-        cross13 = p1[..., 0] * p3[..., 1] - p1[..., 1] * p3[..., 0]
-        dot12 = p1[..., 0] * p2[..., 0] + p1[..., 1] * p2[..., 1]
-        kappa = np.abs(cross12 / (speed_sq * rate))
-        dkappa = np.abs((cross13 * speed_sq - 3.0 * cross12 * dot12) / (speed_sq**2 * rate))
+        kappa = np.abs(curvature(p1, p2))  # Eq. 5
+        dkappa = np.abs(curvature_derivative(p1, p2, p3))
         if self.derivative == "ds":
             dkappa = dkappa / rate
         kappa, dkappa = self.peaks[0] * kappa, self.peaks[1] * dkappa
@@ -193,7 +190,7 @@ def _turns(curve: SampledCurve, encoding: Encoding, positions: FloatArray) -> in
     m = curve.samples
     first, second = np.split(curve.matrix[m : 3 * m] @ encoding.control_points(positions), 2)
     speed = np.hypot(first[:, 0], first[:, 1])
-    kappa = (first[:, 0] * second[:, 1] - first[:, 1] * second[:, 0]) / speed**3
+    kappa = curvature(first, second)
     s = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(curve.t))])
     return sign_changes(s, kappa)
 

@@ -12,24 +12,24 @@ over the same particle (so the end headings and curvatures stay held by construc
 with ``l`` the robot's scale (the route margin: the robot radius, at least two cells), ``L_0``
 the swarm curve's length, ``S_0`` the first three terms on the swarm's curve (at least
 ``FLOOR``: so long and short paths are weighed alike), ``d`` the robot disc's exact clearance
-on the map as given (:func:`~planner_core.maps.clearance.nearest_obstacles`), ``m`` a margin of
-``MARGIN_CELLS`` cells and ``k`` the curvature limit (``docs/design.md``, "The
-refinement"). The first three terms
-are the bending energy, the variation of the curvature and a soft peak of it; the fourth
-shortens the curve and fixes its parametrisation (every other term is geometric, so sliding
-control points along the curve would cost nothing); the last two keep the curve off the
-obstacles and below the limit. No step moves a point of the curve more than half its
-clearance towards an obstacle (conservative advancement), so the curve never jumps into one.
+on the map as given (:func:`~planner_core.maps.clearance.nearest_obstacles`), ``m`` a margin
+of ``MARGIN_CELLS`` cells and ``k`` the curvature limit (``docs/design.md``, "The
+refinement"). The first three terms are the bending energy, the variation of the curvature
+and a soft peak of it; the fourth shortens the curve and fixes its parametrisation (every
+other term is geometric, so sliding control points along the curve would cost nothing); the
+last two keep the curve off the obstacles and below the limit. No step moves a point of the
+curve more than half its clearance towards an obstacle (conservative advancement), so the
+curve never jumps into one.
 
 ``E`` is a sum of squares of per-node residuals, and each residual depends only on the curve's
 position and first three derivatives at its node, which are linear in the control points. A
 node of the composite curve sees six control points (a single Bezier curve all of them), so
 the Gauss-Newton matrix is assembled from one small block per node: the residuals' partial
-derivatives (in closed form, vectorised over the nodes) times the local
-basis. The curvature terms are taken at Gauss-Legendre nodes of every piece, the clearance at
-points every ``CLEARANCE_SPACING_CELLS`` cells of the curve (at most ``CLEARANCE_SPACING_SCALE``
-of the robot's scale); only the points that may be within the lookout of an obstacle are
-measured again after a step.
+derivatives (in closed form, vectorised over the nodes) times the local basis. The curvature
+terms are taken at Gauss-Legendre nodes of every piece, the clearance at points every
+``CLEARANCE_SPACING_CELLS`` cells of the curve (at most ``CLEARANCE_SPACING_SCALE`` of the
+robot's scale); only the points that may be within the lookout of an obstacle are measured
+again after a step.
 
 The result is a proposal: the planner's exact verdict decides (a refined curve that collides,
 turns back or breaks the curvature limit is not returned).
@@ -192,9 +192,10 @@ class SmoothnessEnergy:
         spacing = min(CLEARANCE_SPACING_CELLS * grid.cell_size, CLEARANCE_SPACING_SCALE * scale)
         t, weights = _even_nodes(encoding.breaks, math.ceil(self.length / spacing) + 1)
         self.clearance_nodes = _Nodes(encoding, t, weights * self.length, 1)
-        # where each clearance node was last measured, and a lower bound of its clearance
+        # where each clearance node was last measured, and its clearance there (at most
+        # SLACK_CELLS beyond the lookout)
         self.anchors = np.zeros((t.size, 2))
-        self.bounds = np.full(t.size, -math.inf)
+        self.anchor_clearance = np.full(t.size, -math.inf)
         # the smoothness terms and the barriers are measured against the swarm curve's own
         # smoothness (at least FLOOR), so every path, long or short, is scaled alike
         self.norm = 1.0
@@ -242,7 +243,7 @@ class SmoothnessEnergy:
         # only the others are measured
         position = self.clearance_nodes.at(points)[0]
         moved = np.hypot(*(position - self.anchors).T)
-        near = self.bounds - moved < self.margin
+        near = self.anchor_clearance - moved < self.margin
         distance = np.full(position.shape[0], math.inf)
         reach = self.offset + self.margin
         distance[near] = nearest_obstacles(self.obstacles, position[near], reach)[0] - self.offset
@@ -361,11 +362,11 @@ class SmoothnessEnergy:
         has moved since, bounds it from below (the clearance is 1-Lipschitz)."""
         position = self.clearance_nodes.at(points)[0]
         moved = np.hypot(*(position - self.anchors).T)
-        near = np.flatnonzero(self.bounds - moved <= self.lookout)
+        near = np.flatnonzero(self.anchor_clearance - moved <= self.lookout)
         reach = self.offset + self.lookout + self.slack
         distance, nearest = nearest_obstacles(self.obstacles, position[near], reach)
         self.anchors[near] = position[near]
-        self.bounds[near] = np.minimum(distance - self.offset, self.lookout + self.slack)
+        self.anchor_clearance[near] = np.minimum(distance - self.offset, self.lookout + self.slack)
         room = np.full(position.shape[0], math.inf)
         gradient = np.zeros_like(position)
         within = distance - self.offset <= self.lookout
@@ -373,7 +374,7 @@ class SmoothnessEnergy:
         norm = np.maximum(np.hypot(away[:, 0], away[:, 1]), 1e-12)
         room[near[within]] = distance[within] - self.offset
         gradient[near[within]] = away / norm[:, None]
-        self.room, self.away, self.clearance_points = room, gradient, position
+        self.room, self.away = room, gradient
         active = room < self.margin
         slope = np.where(active, -self.barrier_root / self.margin, 0.0)[:, None] * gradient
         return self._barrier(room), slope
