@@ -5,8 +5,8 @@ ROS gives orientations as unit quaternions ``(x, y, z, w)``; a planar robot's ya
 quaternion ``(0, 0, sin(h / 2), cos(h / 2))``. :func:`quaternion_yaw` reads any quaternion as
 tf2's ``getYaw`` does. :func:`along_arc_length` gives the poses a ``nav_msgs/Path`` holds:
 points of the curve every ``spacing`` of arc length (Nav2's planners: one per map cell) with
-the curve's heading there, found exactly on the curve's Bezier pieces, not interpolated
-between samples.
+the curve's heading there, found exactly on the curve's Bezier pieces (in monomial form,
+evaluated by Horner's rule), not interpolated between samples.
 """
 
 from __future__ import annotations
@@ -63,13 +63,27 @@ def quaternion_yaw(x: float, y: float, z: float, w: float) -> float:
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
-def _point(points: FloatArray, u: FloatArray) -> FloatArray:
-    """De Casteljau's evaluation of one Bezier curve per row: ``(M, n + 1, 2)`` at ``(M,)``."""
-    level = points
-    weight = u[:, None, None]
-    while level.shape[1] > 1:
-        level = level[:, :-1] + weight * (level[:, 1:] - level[:, :-1])
-    return np.asarray(level[:, 0])
+def _power_coefficients(points: FloatArray) -> FloatArray:
+    """``(P, n + 1, 2)`` monomial coefficients ``a_k`` (``P(u) = sum a_k u^k``) of Bezier
+    pieces ``(P, n + 1, 2)``: ``a_k = C(n, k) sum_i (-1)^(k - i) C(k, i) p_i``."""
+    degree = points.shape[1] - 1
+    change = np.array(
+        [
+            [math.comb(degree, k) * math.comb(k, i) * (-1) ** (k - i) for i in range(degree + 1)]
+            for k in range(degree + 1)
+        ],
+        dtype=np.float64,
+    )
+    return np.asarray(change @ points)
+
+
+def _point(coefficients: FloatArray, piece: NDArray[np.int64], u: FloatArray) -> FloatArray:
+    """Piece ``piece[m]`` of monomial ``coefficients`` ``(P, n + 1, 2)`` at ``u[m]`` (Horner)."""
+    own = coefficients[piece]
+    value = own[:, -1]
+    for k in range(coefficients.shape[1] - 2, -1, -1):
+        value = value * u[:, None] + own[:, k]
+    return np.asarray(value)
 
 
 def along_arc_length(pieces: ArrayLike, spacing: float) -> FloatArray:
@@ -88,7 +102,7 @@ def along_arc_length(pieces: ArrayLike, spacing: float) -> FloatArray:
     edges = np.linspace(0.0, 1.0, _INTERVALS + 1)
     half = 0.5 * (edges[1] - edges[0])
     nodes = (0.5 * (edges[:-1] + edges[1:]))[:, None] + half * _NODES[None, :]
-    velocity = np.einsum("mi,pik->pmk", bernstein(order - 1, nodes.reshape(-1)), hodograph)
+    velocity = bernstein(order - 1, nodes.reshape(-1)) @ hodograph
     speeds = np.hypot(velocity[..., 0], velocity[..., 1]).reshape(count, _INTERVALS, -1)
     lengths = ((speeds * _WEIGHTS).sum(axis=-1) * half).reshape(-1)
     cumulative = np.concatenate([[0.0], np.cumsum(lengths)])
@@ -100,14 +114,15 @@ def along_arc_length(pieces: ArrayLike, spacing: float) -> FloatArray:
     fraction = (stations - cumulative[cell]) / np.maximum(lengths[cell], 1e-300)
     u = low + 2.0 * half * np.clip(fraction, 0.0, 1.0)
     owners = np.repeat(piece, _NODES.size)
+    position, tangent = _power_coefficients(chain), _power_coefficients(hodograph)
     for _ in range(_NEWTON_STEPS):
         middle, width = 0.5 * (low + u), 0.5 * (u - low)
         inside = (middle[:, None] + width[:, None] * _NODES[None, :]).reshape(-1)
-        tangent = _point(hodograph[owners], inside).reshape(-1, _NODES.size, 2)
-        covered = (np.hypot(tangent[..., 0], tangent[..., 1]) * _WEIGHTS).sum(axis=1) * width
-        rate = np.hypot(*_point(hodograph[piece], u).T)
+        along = _point(tangent, owners, inside).reshape(-1, _NODES.size, 2)
+        covered = (np.hypot(along[..., 0], along[..., 1]) * _WEIGHTS).sum(axis=1) * width
+        rate = np.hypot(*_point(tangent, piece, u).T)
         u = np.clip(u - (cumulative[cell] + covered - stations) / np.maximum(rate, 1e-300), 0, 1)
-    points = _point(chain[piece], u)
-    heading = _point(hodograph[piece], u)
+    points = _point(position, piece, u)
+    heading = _point(tangent, piece, u)
     points[0], points[-1] = chain[0, 0], chain[-1, -1]
     return np.column_stack([points, np.arctan2(heading[:, 1], heading[:, 0])])
