@@ -51,12 +51,28 @@ def clamped_knots(parameters: ArrayLike, degree: int) -> FloatArray:
 
 
 def basis_matrix(knots: ArrayLike, degree: int, t: ArrayLike, order: int = 0) -> FloatArray:
-    """``(len(t), N)`` matrix ``B`` with ``B @ Q`` the ``order``-th derivative at ``t``."""
+    """``(len(t), N)`` matrix ``B`` with ``B @ Q`` the ``order``-th derivative at ``t``.
+
+    At any ``t`` only the ``degree + 1`` basis functions of its knot span are non-zero, and
+    they have different indices modulo ``degree + 1``; so a spline whose coefficient ``i`` is
+    the unit vector ``i mod (degree + 1)`` yields each of them in a column of its own, at a
+    ``(degree + 1) / N`` share of the cost of evaluating the identity's ``N`` columns (and the
+    same values: each is one basis function times 1).
+    """
     knot_vector = np.asarray(knots, dtype=np.float64)
     count = knot_vector.size - degree - 1
-    spline = BSpline(knot_vector, np.eye(count), degree, extrapolate=False)
-    values = spline(np.clip(np.asarray(t, dtype=np.float64), 0.0, 1.0), nu=order)
-    return np.nan_to_num(np.asarray(values, dtype=np.float64))
+    width = degree + 1
+    residue = np.eye(width)[np.arange(count) % width]
+    spline = BSpline(knot_vector, residue, degree, extrapolate=False)
+    x = np.clip(np.asarray(t, dtype=np.float64).reshape(-1), 0.0, 1.0)
+    values = np.nan_to_num(np.asarray(spline(x, nu=order), dtype=np.float64))
+    span = np.searchsorted(knot_vector, x, side="right") - 1
+    span = np.clip(span, degree, count - 1)
+    columns = span[:, None] - degree + np.arange(width)
+    matrix = np.zeros((x.size, count))
+    flat = (np.arange(x.size)[:, None] * count + columns).reshape(-1)
+    matrix.reshape(-1)[flat] = np.take_along_axis(values, columns % width, axis=1).reshape(-1)
+    return matrix
 
 
 def bezier_piece_matrix(knots: ArrayLike, degree: int) -> FloatArray:
