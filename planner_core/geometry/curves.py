@@ -464,6 +464,7 @@ class CompositeCurve(Encoding):
         reference: FloatArray | None = None,
     ) -> None:
         self.knots = np.asarray(knots, dtype=np.float64)
+        self._last_polynomials: tuple[bytes, PPoly] | None = None
         if not _clamped(self.knots, int(inner) + 2):
             p, count = COMPOSITE_DEGREE, int(inner) + 2
             raise ValueError(
@@ -533,13 +534,19 @@ class CompositeCurve(Encoding):
     def _polynomials(self, control_points: FloatArray) -> PPoly:
         """The curve as one polynomial per knot span (scipy's ``PPoly``, its coefficients from
         the spline's derivatives at the knots): evaluating it costs a quarter of de Boor's
-        algorithm at the same points, to rounding (1e-13 relative in the third derivative)."""
+        algorithm at the same points, to rounding (1e-13 relative in the third derivative).
+        The last curve's is kept (a verdict evaluates one curve several times)."""
         points = np.asarray(control_points, dtype=np.float64)
+        key = points.tobytes()
+        if self._last_polynomials is not None and self._last_polynomials[0] == key:
+            return self._last_polynomials[1]
         x, y = (
             PPoly.from_spline(BSpline(self.knots, points[:, axis], COMPOSITE_DEGREE))
             for axis in (0, 1)
         )
-        return PPoly.construct_fast(np.stack([x.c, y.c], axis=-1), x.x)
+        polynomials = PPoly.construct_fast(np.stack([x.c, y.c], axis=-1), x.x)
+        self._last_polynomials = (key, polynomials)
+        return polynomials
 
     @cached_property
     def _pieces(self) -> FloatArray:

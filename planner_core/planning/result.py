@@ -17,7 +17,7 @@ from planner_core.geometry.curves import (
 )
 from planner_core.geometry.poses import along_arc_length
 from planner_core.geometry.smoothness import Smoothness, smoothness
-from planner_core.maps.clearance import DiscField, clearance
+from planner_core.maps.clearance import DiscField
 from planner_core.maps.curve_check import CurveCheck
 from planner_core.maps.grid import GridMap
 from planner_core.planning.cost import PathCost
@@ -170,12 +170,9 @@ def assemble(
     }
     cost["infeasible_samples"] = int(breakdown.infeasible_samples)
     max_kappa = float(np.max(np.abs(profile.curvature)))
-    if not check.feasible:
-        min_clearance = 0.0
-    elif planning_grid is grid:
-        min_clearance = check.min_clearance  # already measured on the same map
-    else:
-        min_clearance = clearance(grid, profile.points)
+    # the exact check measured it on the map as given (a planning grid inflated from ``grid``
+    # is checked as a disc on ``grid``), along a polyline within 1 % of a cell of the curve
+    min_clearance = check.min_clearance if check.feasible else 0.0
     status: PlanStatus = stop_reason or ("succeeded" if verdict.acceptable else "infeasible")
     pieces = encoding.segments(points)
     jumps = (None, None) if pieces is None else joint_jumps(pieces)
