@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.interpolate import BSpline
 
 from planner_core.geometry.bezier import curvature, curvature_derivative, evaluate
 from planner_core.geometry.bspline import basis_matrix, bezier_piece_matrix, clamped_knots
@@ -70,6 +71,33 @@ def test_bezier_pieces_reproduce_the_spline() -> None:
         np.testing.assert_allclose(evaluate(piece, u), curve.evaluate(polygon, t, 0), atol=1e-10)
     joined = pieces[:-1, -1] - pieces[1:, 0]
     np.testing.assert_allclose(joined, 0.0, atol=1e-10)
+
+
+def test_composite_evaluation_is_de_boors_algorithm_to_rounding() -> None:
+    first, second = _polygon(3, 20), 10.0 * _polygon(5, 20)
+    curve = CompositeCurve.through(first, np.zeros((36, 2)))
+    t = np.concatenate([np.linspace(0.0, 1.0, 997), curve.knots])
+    for polygon in (first, second, first):  # the kept polynomials are the last curve's
+        spline = BSpline(curve.knots, polygon, 5)
+        for order in range(4):
+            exact = spline(t, nu=order)
+            scale = np.abs(exact).max()
+            np.testing.assert_allclose(curve.evaluate(polygon, t, order), exact, atol=1e-12 * scale)
+        derivatives = curve.derivatives(polygon, 101)
+        for order in range(4):
+            exact = spline(derivatives[0], nu=order)
+            np.testing.assert_allclose(
+                derivatives[1 + order], exact, atol=1e-12 * np.abs(exact).max()
+            )
+
+
+def test_basis_matrix_is_the_identity_splines_bit_for_bit() -> None:
+    knots = CompositeCurve.through(_polygon(6, 17), np.zeros((30, 2))).knots
+    t = np.concatenate([[-0.5, 0.0, 1.0, 1.5], knots, np.linspace(0.0, 1.0, 301)])
+    identity = BSpline(knots, np.eye(17), 5, extrapolate=False)
+    for order in range(7):
+        expected = np.nan_to_num(identity(np.clip(t, 0.0, 1.0), nu=order))
+        np.testing.assert_array_equal(basis_matrix(knots, 5, t, order), expected)
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])

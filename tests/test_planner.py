@@ -266,7 +266,11 @@ def test_inflation_is_honoured(paper_map: GridMap) -> None:
     inflated = fine.inflate(1.0)
     assert inflated.blocked.sum() > fine.blocked.sum()
     dense = result.curve.encoding().evaluate(result.control_points, np.linspace(0, 1, 20001), 0)
-    assert point_clearances(fine, dense).min() >= 1.0 - 1e-6  # the robot's disc, densely
+    least = point_clearances(fine, dense).min()
+    assert least >= 1.0 - 1e-6  # the robot's disc, densely
+    # the reported clearance is the exact check's, on the map as given: the dense least to
+    # within the check's chord (1 % of a cell) and the samples' spacing
+    assert result.min_clearance == pytest.approx(least, abs=0.01 * fine.cell_size)
 
 
 def test_max_curvature_limit_is_honoured_or_reported(paper_map: GridMap) -> None:
