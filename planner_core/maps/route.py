@@ -60,6 +60,7 @@ TOUCH_GAP = 1e-3
 TILE = 128
 _UNIT = 10  # the integer cost of a free step far from obstacles
 _CARDINAL, _DIAGONAL = 169, 239  # 239 / 169 = sqrt(2) to 1e-5
+_DIAGONALS = ((-1, -1), (-1, 1), (1, -1), (1, 1))
 _WINDOW_PAD = 64
 _WINDOW_SPREAD = 8  # the first window reaches 1/8 of |drow| + |dcol| beyond start and goal
 TOLERANCE_CELLS = 0.25
@@ -124,6 +125,8 @@ class RouteField:
         height, width = grid.blocked.shape
         self.clearance = np.full((height + 2, width + 2), -np.inf, dtype=np.float32)
         self.cost = np.zeros((height, width), dtype=np.int8)
+        self.diagonals = np.zeros((len(_DIAGONALS), height, width), dtype=np.int8)
+        self._free = np.pad(~grid.blocked, 1)
         self._tile = max(TILE, 4 * self._grow)  # the grown tile at most 2.25 times the tile
         self._built = np.zeros((-(-height // self._tile), -(-width // self._tile)), dtype=bool)
 
@@ -134,6 +137,15 @@ class RouteField:
         for tile_row, tile_col in np.argwhere(~tiles):
             self._build(int(tile_row) + r0 // tile, int(tile_col) + c0 // tile)
         return self.cost[r0:r1, c0:c1]
+
+    def diagonal_window(self, r0: int, r1: int, c0: int, c1: int) -> NDArray[np.int8]:
+        """``(4, r1 - r0, c1 - c0)``: 1 where the diagonal move ``_DIAGONALS[k]`` from a cell
+        has both cells beside it free (of a window :meth:`window` has built).
+
+        Taken from the whole map, it differs from the window's own only at its edge, for
+        moves that leave the window, which its search drops anyway.
+        """
+        return self.diagonals[:, r0:r1, c0:c1]
 
     def _build(self, tile_row: int, tile_col: int) -> None:
         blocked = self.grid.blocked
@@ -155,11 +167,19 @@ class RouteField:
             self.cost[r0:r1, c0:c1] = np.where(free, _UNIT + extra, 0)
         else:
             self.cost[r0:r1, c0:c1] = free
+        around = self._free[r0 : r1 + 2, c0 : c1 + 2]  # the map's free cells, outside not
+        rows, cols = r1 - r0, c1 - c0
+        for k, (dy, dx) in enumerate(_DIAGONALS):
+            beside = (
+                around[1 + dy : 1 + dy + rows, 1 : 1 + cols] & around[1:-1, 1 + dx : 1 + dx + cols]
+            )
+            self.diagonals[k, r0:r1, c0:c1] = beside
         self._built[tile_row, tile_col] = True
 
 
 def _search(
     cost: NDArray[np.int8],
+    diagonals: NDArray[np.int8],
     start: tuple[int, int],
     goal: tuple[int, int],
     greedy: float,
@@ -167,21 +187,18 @@ def _search(
 ) -> NDArray[np.int64]:
     """A* on one cost window; ``(k, 2)`` (row, col) cells from start to goal, empty if none.
 
-    The heuristic is the octile distance times ``greedy`` times the cheapest step ``unit``:
-    1 is exact A*; above 1 the path costs at most ``greedy`` times the cheapest and far fewer
-    cells are expanded.
+    ``diagonals[k]`` allows the diagonal move ``_DIAGONALS[k]`` from a cell. The heuristic is
+    the octile distance times ``greedy`` times the cheapest step ``unit``: 1 is exact A*;
+    above 1 the path costs at most ``greedy`` times the cheapest and far fewer cells are
+    expanded.
     """
     height, width = cost.shape
-    free = cost > 0
     graph = tcod.path.CustomGraph((height, width))
     graph.add_edges(
         edge_map=[[0, _CARDINAL, 0], [_CARDINAL, 0, _CARDINAL], [0, _CARDINAL, 0]], cost=cost
     )
-    padded = np.pad(free, 1)
-    for dy in (-1, 1):
-        for dx in (-1, 1):
-            beside = padded[1 + dy : height + 1 + dy, 1:-1] & padded[1:-1, 1 + dx : width + 1 + dx]
-            graph.add_edge((dy, dx), _DIAGONAL, cost=cost, condition=beside.view(np.int8))
+    for move, allowed in zip(_DIAGONALS, diagonals, strict=True):
+        graph.add_edge(move, _DIAGONAL, cost=cost, condition=allowed)
     graph.set_heuristic(
         cardinal=round(greedy * unit * _CARDINAL), diagonal=round(greedy * unit * _DIAGONAL)
     )
@@ -221,7 +238,9 @@ def grid_path(
         c0, c1 = max(0, cols[0] - pad), min(width, cols[1] + pad + 1)
         whole = r0 == 0 and c0 == 0 and r1 == height and c1 == width
         local_start, local_goal = (start[0] - r0, start[1] - c0), (goal[0] - r0, goal[1] - c0)
-        path = _search(field.window(r0, r1, c0, c1), local_start, local_goal, greedy, unit)
+        cost = field.window(r0, r1, c0, c1)
+        diagonals = field.diagonal_window(r0, r1, c0, c1)
+        path = _search(cost, diagonals, local_start, local_goal, greedy, unit)
         touches = path.size and (
             (r0 > 0 and path[:, 0].min() == 0)
             or (c0 > 0 and path[:, 1].min() == 0)
