@@ -65,6 +65,9 @@ _WINDOW_PAD = 64
 _WINDOW_SPREAD = 8  # the first window reaches 1/8 of |drow| + |dcol| beyond start and goal
 TOLERANCE_CELLS = 0.25
 NEARBY_CELLS = 4
+COARSE = 4
+CORRIDOR = 1
+HIERARCHY_CELLS = 1 << 16
 
 
 class NoGridPathError(ValueError):
@@ -126,7 +129,9 @@ class RouteField:
         self.clearance = np.full((height + 2, width + 2), -np.inf, dtype=np.float32)
         self.cost = np.zeros((height, width), dtype=np.int8)
         self.diagonals = np.zeros((len(_DIAGONALS), height, width), dtype=np.int8)
-        self._free = np.pad(~grid.blocked, 1)
+        coarse = (-(-height // COARSE), -(-width // COARSE))
+        self.coarse_cost = np.zeros(coarse, dtype=np.int8)
+        self.coarse_diagonals = np.zeros((len(_DIAGONALS), *coarse), dtype=np.int8)
         self._tile = max(TILE, 4 * self._grow)  # the grown tile at most 2.25 times the tile
         self._built = np.zeros((-(-height // self._tile), -(-width // self._tile)), dtype=bool)
 
@@ -146,6 +151,16 @@ class RouteField:
         moves that leave the window, which its search drops anyway.
         """
         return self.diagonals[:, r0:r1, c0:c1]
+
+    def coarse_window(
+        self, r0: int, r1: int, c0: int, c1: int
+    ) -> tuple[NDArray[np.int8], NDArray[np.int8]]:
+        """The coarse cells (``COARSE`` x ``COARSE`` cells each) over a window :meth:`window`
+        has built: their cost, the mean of their free cells' (0 when none is free), and their
+        diagonal moves (as :meth:`diagonal_window`, a coarse cell free when one of its cells
+        is)."""
+        q0, q1, p0, p1 = r0 // COARSE, -(-r1 // COARSE), c0 // COARSE, -(-c1 // COARSE)
+        return self.coarse_cost[q0:q1, p0:p1], self.coarse_diagonals[:, q0:q1, p0:p1]
 
     def _build(self, tile_row: int, tile_col: int) -> None:
         blocked = self.grid.blocked
@@ -167,14 +182,56 @@ class RouteField:
             self.cost[r0:r1, c0:c1] = np.where(free, _UNIT + extra, 0)
         else:
             self.cost[r0:r1, c0:c1] = free
-        around = self._free[r0 : r1 + 2, c0 : c1 + 2]  # the map's free cells, outside not
-        rows, cols = r1 - r0, c1 - c0
-        for k, (dy, dx) in enumerate(_DIAGONALS):
-            beside = (
-                around[1 + dy : 1 + dy + rows, 1 : 1 + cols] & around[1:-1, 1 + dx : 1 + dx + cols]
-            )
-            self.diagonals[k, r0:r1, c0:c1] = beside
+        self.diagonals[:, r0:r1, c0:c1] = _diagonal_moves(_free_around(blocked, r0, r1, c0, c1, 1))
+        blocks = _blocks(self.cost[r0:r1, c0:c1], COARSE)
+        total = blocks.sum(axis=3, dtype=np.int16).sum(axis=1)
+        count = (blocks > 0).sum(axis=3, dtype=np.int16).sum(axis=1)
+        q0, q1, p0, p1 = r0 // COARSE, -(-r1 // COARSE), c0 // COARSE, -(-c1 // COARSE)
+        self.coarse_cost[q0:q1, p0:p1] = np.rint(total / np.maximum(count, 1))
+        around = _free_around(blocked, r0, r1, c0, c1, COARSE)  # whole blocks: the tile's are
+        self.coarse_diagonals[:, q0:q1, p0:p1] = _diagonal_moves(
+            _blocks(around, COARSE).any(axis=3).any(axis=1)
+        )
         self._built[tile_row, tile_col] = True
+
+
+def _free_around(
+    blocked: NDArray[np.bool_], r0: int, r1: int, c0: int, c1: int, ring: int
+) -> NDArray[np.bool_]:
+    """The free cells of rows ``r0 - ring : r1 + ring`` and columns likewise, those outside
+    the map not free."""
+    height, width = blocked.shape
+    free = np.zeros((r1 - r0 + 2 * ring, c1 - c0 + 2 * ring), dtype=bool)
+    top, left = max(r0 - ring, 0), max(c0 - ring, 0)
+    bottom, right = min(r1 + ring, height), min(c1 + ring, width)
+    free[top - r0 + ring : bottom - r0 + ring, left - c0 + ring : right - c0 + ring] = ~blocked[
+        top:bottom, left:right
+    ]
+    return free
+
+
+def _blocks(cells: NDArray[np.generic], size: int) -> NDArray[np.generic]:
+    """``(rows, size, cols, size)``: the array cut in ``size`` x ``size`` blocks, padded with
+    zeros (False) to whole blocks."""
+    height, width = cells.shape
+    if height % size or width % size:
+        padded = np.zeros((-(-height // size) * size, -(-width // size) * size), cells.dtype)
+        padded[:height, :width] = cells
+        cells = padded
+    return cells.reshape(cells.shape[0] // size, size, cells.shape[1] // size, size)
+
+
+def _diagonal_moves(padded_free: NDArray[np.bool_]) -> NDArray[np.int8]:
+    """``(4, rows, cols)``: 1 where the diagonal move ``_DIAGONALS[k]`` from a cell has both
+    cells beside it free, given the free cells with a ring of blocked ones around them."""
+    rows, cols = padded_free.shape[0] - 2, padded_free.shape[1] - 2
+    moves = np.zeros((len(_DIAGONALS), rows, cols), dtype=np.int8)
+    for k, (dy, dx) in enumerate(_DIAGONALS):
+        moves[k] = (
+            padded_free[1 + dy : 1 + dy + rows, 1 : 1 + cols]
+            & padded_free[1:-1, 1 + dx : 1 + dx + cols]
+        )
+    return moves
 
 
 def _search(
@@ -210,6 +267,48 @@ def _search(
     return path
 
 
+def _coarse_to_fine(
+    field: RouteField,
+    window: tuple[int, int, int, int],
+    start: tuple[int, int],
+    goal: tuple[int, int],
+    greedy: float,
+    unit: int,
+) -> NDArray[np.int64]:
+    """The cell path in a window (rows ``r0:r1``, columns ``c0:c1``) from ``start`` to
+    ``goal`` (window cells): on a window of more than ``HIERARCHY_CELLS`` cells, the cheapest
+    path (exact A*) in a corridor along the cheapest path of the coarse cells (exact A* on
+    ``COARSE`` x ``COARSE`` blocks, ``CORRIDOR`` coarse cells either side); else, or when the
+    corridor holds no path, the weighted search of the whole window (:func:`_search`)."""
+    r0, r1, c0, c1 = window
+    cost = field.window(r0, r1, c0, c1)
+    diagonals = field.diagonal_window(r0, r1, c0, c1)
+    if cost.size > HIERARCHY_CELLS:
+        coarse_cost, coarse_diagonals = field.coarse_window(r0, r1, c0, c1)
+        q0, p0 = r0 // COARSE, c0 // COARSE
+        ends = [((r0 + r) // COARSE - q0, (c0 + c) // COARSE - p0) for r, c in (start, goal)]
+        guide = _search(coarse_cost, coarse_diagonals, ends[0], ends[1], 1.0, unit)
+        if guide.size:
+            reach = np.arange(-CORRIDOR * COARSE, (CORRIDOR + 1) * COARSE)
+            rows = ((guide[:, 0] + q0) * COARSE - r0)[:, None, None] + reach[None, :, None]
+            cols = ((guide[:, 1] + p0) * COARSE - c0)[:, None, None] + reach[None, None, :]
+            rows, cols = np.broadcast_arrays(rows, cols)
+            inside = (rows >= 0) & (rows < r1 - r0) & (cols >= 0) & (cols < c1 - c0)
+            rows, cols = rows[inside], cols[inside]
+            top, left = int(rows.min()), int(cols.min())
+            box = np.s_[top : int(rows.max()) + 1, left : int(cols.max()) + 1]
+            corridor = np.zeros_like(cost[box])
+            corridor[rows - top, cols - left] = cost[rows, cols]
+            inner_start, inner_goal = (
+                (start[0] - top, start[1] - left),
+                (goal[0] - top, goal[1] - left),
+            )
+            path = _search(corridor, diagonals[:, *box], inner_start, inner_goal, 1.0, unit)
+            if path.size:
+                return path + [top, left]
+    return _search(cost, diagonals, start, goal, greedy, unit)
+
+
 def grid_path(
     grid: GridMap,
     start_cell: int,
@@ -238,9 +337,7 @@ def grid_path(
         c0, c1 = max(0, cols[0] - pad), min(width, cols[1] + pad + 1)
         whole = r0 == 0 and c0 == 0 and r1 == height and c1 == width
         local_start, local_goal = (start[0] - r0, start[1] - c0), (goal[0] - r0, goal[1] - c0)
-        cost = field.window(r0, r1, c0, c1)
-        diagonals = field.diagonal_window(r0, r1, c0, c1)
-        path = _search(cost, diagonals, local_start, local_goal, greedy, unit)
+        path = _coarse_to_fine(field, (r0, r1, c0, c1), local_start, local_goal, greedy, unit)
         touches = path.size and (
             (r0 > 0 and path[:, 0].min() == 0)
             or (c0 > 0 and path[:, 1].min() == 0)
