@@ -12,7 +12,14 @@ import pytest
 from planner_core.maps.clearance import point_clearances
 from planner_core.maps.collision import segment_violations
 from planner_core.maps.grid import GridMap
-from planner_core.maps.route import GREEDY, NoGridPathError, grid_path, route, shortcut_polyline
+from planner_core.maps.route import (
+    GREEDY,
+    HIERARCHY_CELLS,
+    NoGridPathError,
+    grid_path,
+    route,
+    shortcut_polyline,
+)
 
 
 def _field(seed: int, size: int = 60, share: float = 0.25) -> GridMap:
@@ -68,13 +75,43 @@ def test_cell_paths_are_valid_and_near_shortest(seed: int) -> None:
     greedy = grid_path(grid, start, goal, greedy=GREEDY)
     assert reference <= _length(grid, greedy) <= GREEDY * reference + 1e-9
     for cells in (exact, greedy):
-        rows, cols = np.divmod(np.asarray(cells), grid.width)
-        assert not grid.blocked[rows, cols].any() and cells[0] == start and cells[-1] == goal
-        steps = np.stack([np.diff(rows), np.diff(cols)], axis=-1)
-        assert np.abs(steps).max() == 1
-        diagonal = (steps != 0).all(axis=1)
-        assert not grid.blocked[rows[1:][diagonal], cols[:-1][diagonal]].any()
-        assert not grid.blocked[rows[:-1][diagonal], cols[1:][diagonal]].any()
+        _assert_moves(grid, cells, start, goal)
+
+
+def _assert_moves(grid: GridMap, cells: list[int], start: int, goal: int) -> None:
+    """Free cells from start to goal, 8-connected, diagonal steps only between free cells."""
+    rows, cols = np.divmod(np.asarray(cells), grid.width)
+    assert not grid.blocked[rows, cols].any() and cells[0] == start and cells[-1] == goal
+    steps = np.stack([np.diff(rows), np.diff(cols)], axis=-1)
+    assert np.abs(steps).max() == 1
+    diagonal = (steps != 0).all(axis=1)
+    assert not grid.blocked[rows[1:][diagonal], cols[:-1][diagonal]].any()
+    assert not grid.blocked[rows[:-1][diagonal], cols[1:][diagonal]].any()
+
+
+def test_a_big_window_is_searched_coarse_to_fine_near_the_shortest() -> None:
+    grid = _field(7, size=260, share=0.2)  # 67600 cells: searched through 4 x 4 blocks
+    assert grid.width * grid.height > HIERARCHY_CELLS
+    start, goal = 0, grid.width * grid.height - 1
+    cells = grid_path(grid, start, goal, greedy=GREEDY)
+    _assert_moves(grid, cells, start, goal)
+    assert _length(grid, cells) <= GREEDY * _shortest(grid, start, goal) + 1e-9
+
+
+def test_a_coarse_path_through_a_wall_falls_back_to_the_whole_window() -> None:
+    """Blocks on a diagonal wall of cells touching at their corners all hold free cells, so
+    the coarse path crosses it; no fine path does (a diagonal step needs both cells beside it
+    free), so the corridor holds none and the whole window is searched: round the wall's end."""
+    size = 300
+    blocked = np.eye(size, dtype=bool)
+    blocked[size - 20 :, size - 20 :] = False  # the wall ends 20 cells before the corner
+    grid = GridMap(blocked, 1.0)
+    start, goal = 50 * size + 250, 250 * size + 50  # (row 50, col 250), (row 250, col 50)
+    cells = grid_path(grid, start, goal, margin=2.0, greedy=GREEDY)
+    _assert_moves(grid, cells, start, goal)
+    rows, cols = np.divmod(np.asarray(cells), size)
+    crossing = np.flatnonzero(np.diff(np.sign(rows - cols)) != 0)
+    assert crossing.size and (rows[crossing] >= size - 21).all()  # through the gap only
 
 
 def test_taut_polyline_is_clear_and_shorter() -> None:

@@ -2,11 +2,19 @@
 
 The cell path is an A* search (python-tcod's compiled pathfinder) on the planning grid, where
 a diagonal move is allowed only when both cells beside it are free, so the path never squeezes
-between two blocked cells that touch at a corner. Routes use a weighted heuristic
-(``GREEDY = 1.2``): at most 20 % longer than the cheapest cell path (about 1-2 % on Nav2's
-benchmark fields, and the taut polyline closes most of that) for a tenth of the expanded
-cells. The search runs in a window around start and goal that grows until the path no longer
-touches its edge.
+between two blocked cells that touch at a corner. The search runs in a window around start and
+goal that grows until the path no longer touches its edge. A window of up to
+``HIERARCHY_CELLS`` cells is searched with a weighted heuristic (``GREEDY = 1.2``): at most
+20 % costlier than the cheapest cell path for a tenth of the expanded cells. A bigger one
+(a route across a big map) is searched coarse to fine: the cheapest path of ``COARSE`` x
+``COARSE`` blocks (a block free when one of its cells is, its cost the mean of its free
+cells'), then the cheapest cell path in a corridor ``CORRIDOR`` blocks either side of it,
+both exact A* (a consistent heuristic expands each cell once; tcod's weighted search
+re-expands cells, about nine times each on Nav2's 2000 x 2000 benchmark fields). On those
+fields that is 0.63x the route's time and 4 % cheaper (the weighted search's path is about
+4 % costlier than the cheapest); where the corridor holds no path (a wall of cells touching
+at their corners, whose blocks all hold free cells) the whole window is searched as a small
+one.
 
 The cost of entering a cell grows with its proximity to obstacles, as in Nav2's cost-aware
 planners (its inflation layer's cost ``252 exp(-cost_scaling_factor (d - r))``, which Smac
