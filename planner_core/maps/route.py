@@ -328,7 +328,10 @@ def grid_path(
 
     With ``margin = 0`` every free cell costs the same: the shortest path with ``greedy = 1``,
     at most ``greedy`` times longer otherwise. With a margin, the cheapest by the proximity
-    cost of the module docstring (at most ``greedy`` times the cheapest).
+    cost of the module docstring (at most ``greedy`` times the cheapest). A window of more
+    than ``HIERARCHY_CELLS`` cells gives the cheapest path in the corridor of its coarse path
+    instead (module docstring), whatever ``greedy``: no bound holds there, but on Nav2's
+    benchmark fields it is cheaper than the weighted search's.
     """
     width, height = grid.width, grid.height
     start = divmod(int(start_cell), width)
