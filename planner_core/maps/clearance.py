@@ -17,6 +17,7 @@ from planner_core.maps.grid import GridMap
 
 __all__ = [
     "DiscField",
+    "NearbyObstacles",
     "clearance",
     "nearest_obstacles",
     "point_clearances",
@@ -222,6 +223,124 @@ def nearest_obstacles(
     distance[blocked] = 0.0
     closest[blocked] = xy[blocked]
     return distance, closest
+
+
+class NearbyObstacles:
+    """:func:`nearest_obstacles` within a fixed ``reach`` for points that keep to a small part
+    of the map (a curve being refined), asked about again and again; and a lower bound of
+    the distance beyond the reach.
+
+    The map is cut into square buckets of ``bucket`` map units (a ring of them beyond the
+    map too). A bucket is filled the first time a point falls in it (the buckets a call
+    needs together, two queries of the map's k-d tree): with a lower bound of the clearance
+    of its centre and the boundary squares whose centre lies within ``reach``, half the
+    bucket's diagonal and half a cell's diagonal of its centre. Every square within
+    ``reach`` of a point in the bucket is among those, so the point's nearest obstacle is
+    the nearest of them, exact.
+    """
+
+    def __init__(self, grid: GridMap, reach: float, bucket: float) -> None:
+        self.grid, self.reach, self.bucket = grid, reach, bucket
+        self.tree, self.lows = grid.derived("boundary_tree", lambda: _boundary_tree(grid))
+        x_min, x_max, y_min, y_max = grid.extent
+        self.corner = np.array([x_min - bucket, y_min - bucket])
+        self.shape = (
+            math.ceil((y_max - y_min) / bucket) + 2,
+            math.ceil((x_max - x_min) / bucket) + 2,
+        )
+        # every square within ``listed`` of a bucket's centre is in its list
+        self.listed = reach + bucket * math.sqrt(0.5)
+        # bucket b's squares are squares[first[b] : first[b] + counts[b]] (-1: not filled
+        # yet), the last of them a sentinel at infinity (squares[0] for a bucket with no
+        # others); clear[b] bounds its centre's clearance from below
+        self.first = np.full(self.shape[0] * self.shape[1], -1, dtype=np.int64)
+        self.counts = np.ones_like(self.first)
+        self.clear = np.zeros(self.first.size)
+        self.squares = np.full((1, 2), math.inf)
+
+    def __call__(
+        self, points: FloatArray, reach: float
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """The distance from each point to the nearest blocked cell and that cell's nearest
+        point, as :func:`nearest_obstacles` (``reach`` at most the one given at
+        construction); and a lower bound of the distance, the distance itself where that is
+        below the reach."""
+        xy = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        distance, closest = np.full(xy.shape[0], math.inf), xy.copy()
+        if self.tree is None or xy.size == 0:
+            return distance, closest, distance.copy()
+        place = (xy - self.corner) / self.bucket
+        cell = np.floor(place).astype(np.int64)
+        on = (cell >= 0).all(axis=1) & (cell[:, 1] < self.shape[0]) & (cell[:, 0] < self.shape[1])
+        lower = np.zeros(xy.shape[0])
+        inside = np.flatnonzero(on)
+        if inside.size:
+            buckets = cell[inside, 1] * self.shape[1] + cell[inside, 0]
+            missing = self.first[buckets] < 0
+            if missing.any():
+                self._fill(np.unique(buckets[missing]))
+            offset = self.bucket * np.hypot(*(place[inside] - cell[inside] - 0.5).T)
+            nearest, closest[inside] = self._nearest(buckets, xy[inside])
+            # a square not in the bucket's list is farther than ``listed`` from its centre
+            unlisted = self.listed - offset
+            distance[inside] = np.where(nearest <= unlisted, nearest, math.inf)
+            lower[inside] = np.maximum(np.minimum(nearest, unlisted), self.clear[buckets] - offset)
+        outside = np.flatnonzero(~on)  # far off the map: measured on the tree
+        if outside.size:
+            distance[outside], closest[outside] = nearest_obstacles(
+                self.grid, xy[outside], self.reach
+            )
+            lower[outside] = np.where(np.isfinite(distance[outside]), distance[outside], self.reach)
+        # a point inside a blocked cell (not only a boundary one) is at 0
+        col, row = np.floor((xy - self.grid.origin) / self.grid.cell_size).astype(np.int64).T
+        height, width = self.grid.blocked.shape
+        blocked = np.flatnonzero((col >= 0) & (col < width) & (row >= 0) & (row < height))
+        blocked = blocked[self.grid.blocked[row[blocked], col[blocked]]]
+        distance[blocked], closest[blocked], lower[blocked] = 0.0, xy[blocked], 0.0
+        far = distance >= reach
+        distance[far], closest[far] = math.inf, xy[far]
+        return distance, closest, lower
+
+    def _centres(self, buckets: NDArray[np.int64]) -> FloatArray:
+        """The centres of ``buckets``."""
+        rows, cols = np.divmod(buckets, self.shape[1])
+        return self.corner + (np.stack([cols, rows], axis=-1) + 0.5) * self.bucket
+
+    def _nearest(self, buckets: NDArray[np.int64], xy: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """The nearest of the squares of each point's bucket: its distance and nearest point."""
+        counts = self.counts[buckets]
+        ends = np.cumsum(counts)
+        owners = np.repeat(np.arange(xy.shape[0]), counts)
+        index = np.arange(ends[-1]) + np.repeat(self.first[buckets] - (ends - counts), counts)
+        size = self.grid.cell_size
+        gaps = _square_distance(xy[owners], self.squares[index], size)
+        distance = np.minimum.reduceat(gaps, ends - counts)
+        hits = np.flatnonzero(gaps == distance[owners])  # the first square at that distance
+        hits = hits[np.concatenate([[True], owners[hits][1:] != owners[hits][:-1]])]
+        low = self.squares[index[hits]]
+        closest = np.where(np.isfinite(low), np.clip(xy, low, low + size), xy)
+        return distance, closest
+
+    def _fill(self, buckets: NDArray[np.int64]) -> None:
+        """The lists of ``buckets`` (not filled yet)."""
+        if buckets.size == 0:
+            return
+        assert self.tree is not None
+        centres = self._centres(buckets)
+        half_diagonal = self.grid.cell_size * math.sqrt(0.5)
+        nearest, _ = self.tree.query(centres)  # a square is within half a diagonal of its centre
+        self.clear[buckets] = nearest - half_diagonal
+        self.first[buckets] = 0
+        near = np.flatnonzero(nearest - half_diagonal < self.listed)
+        if near.size == 0:
+            return
+        lists = self.tree.query_ball_point(centres[near], self.listed + half_diagonal)
+        counts = np.fromiter(map(len, lists), dtype=np.int64, count=near.size) + 1
+        cells = np.concatenate([np.asarray(found + [-1], dtype=np.int64) for found in lists])
+        lows = np.where((cells >= 0)[:, None], self.lows[cells], math.inf)
+        self.first[buckets[near]] = self.squares.shape[0] + np.cumsum(counts) - counts
+        self.counts[buckets[near]] = counts
+        self.squares = np.concatenate([self.squares, lows])
 
 
 class DiscField:

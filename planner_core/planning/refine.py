@@ -46,7 +46,7 @@ from numpy.typing import NDArray
 from scipy.sparse import csr_array
 
 from planner_core.geometry.curves import Encoding, bezier_basis
-from planner_core.maps.clearance import nearest_obstacles
+from planner_core.maps.clearance import NearbyObstacles
 from planner_core.maps.grid import GridMap
 
 __all__ = ["Refinement", "SmoothnessEnergy", "refine"]
@@ -58,7 +58,7 @@ CLEARANCE_SPACING_CELLS = 2.0
 CLEARANCE_SPACING_SCALE = 0.25
 MARGIN_CELLS = 0.5
 LOOKOUT_CELLS = 2.0
-SLACK_CELLS = 4.0
+BUCKET_CELLS = 8.0
 VARIATION = 0.5
 PEAK = 1.0
 GAUGE = 0.3
@@ -88,10 +88,13 @@ class Refinement:
 class _Nodes:
     """Parameters ``t`` of a curve with quadrature ``weights`` and the local basis there:
     node ``j`` sees the control points ``columns[j]`` (consecutive), ``basis[j, k]`` is the
-    ``k``-th derivative's row over them."""
+    ``k``-th derivative's row over them. Nodes come in runs of ``group`` that see the same
+    control points (a piece's nodes): :meth:`add` sums a run's blocks before it adds them."""
 
-    def __init__(self, encoding: Encoding, t: FloatArray, weights: FloatArray, orders: int):
-        self.t, self.weights = t, weights
+    def __init__(
+        self, encoding: Encoding, t: FloatArray, weights: FloatArray, orders: int, group: int = 1
+    ):
+        self.t, self.weights, self.group = t, weights, group
         count = encoding.count
         # each Bezier piece's control points are a few consecutive curve control points
         # (all of them for a single curve): the basis at a node is its piece's Bernstein
@@ -119,12 +122,11 @@ class _Nodes:
             ],
             axis=1,
         )  # (M, orders, width)
-        first = first[piece]
         # the unknowns (x_0, y_0, x_1, ...) of each node's control points, and the places of
-        # each node's block in the (2 K, 2 K) normal matrix
-        unknowns = (2 * first[:, None] + np.arange(2 * self.width)).astype(np.int64)
-        self.unknowns = unknowns
-        self.places = (unknowns[:, :, None] * (2 * count) + unknowns[:, None, :]).reshape(-1)
+        # each run's block in the (2 K, 2 K) normal matrix
+        self.unknowns = (2 * first[piece][:, None] + np.arange(2 * self.width)).astype(np.int64)
+        runs = self.unknowns[::group]
+        self.places = (runs[:, :, None] * (2 * count) + runs[:, None, :]).reshape(-1)
         # the same rows as one sparse matrix, derivative by derivative: (orders M, K)
         rows = orders * t.size
         self.matrix = csr_array(
@@ -150,15 +152,93 @@ class _Nodes:
         which: NDArray[np.intp] | None = None,
     ) -> None:
         """Add ``J^T J`` and ``J^T r`` of residuals ``(M, R)`` with Jacobians ``(M, R, 2 width)``
-        in the unknowns of each node's control points (of the nodes ``which``, default all)."""
+        in the unknowns of each node's control points (of the nodes ``which``, default all:
+        then each run's rows are one block)."""
+        if which is None:
+            runs = jacobian.shape[0] // self.group
+            jacobian = jacobian.reshape(runs, -1, jacobian.shape[2])
+            residuals = residuals.reshape(runs, -1)
+            unknowns, places = self.unknowns[:: self.group], self.places
+        else:
+            unknowns = self.unknowns[which]
+            places = (unknowns[:, :, None] * gradient.size + unknowns[:, None, :]).reshape(-1)
         blocks = np.matmul(jacobian.transpose(0, 2, 1), jacobian)
         pulls = np.matmul(jacobian.transpose(0, 2, 1), residuals[:, :, None])[..., 0]
-        unknowns, places = self.unknowns, self.places
-        if which is not None:
-            unknowns = unknowns[which]
-            places = (unknowns[:, :, None] * gradient.size + unknowns[:, None, :]).reshape(-1)
         normal += np.bincount(places, blocks.reshape(-1), normal.size).reshape(normal.shape)
         gradient += np.bincount(unknowns.reshape(-1), pulls.reshape(-1), gradient.size)
+
+
+class _Layout:
+    """``L = d (x_0, y_0, .., x_{K-1}, y_{K-1}) / d positions`` in its two parts: the free
+    inner points, one to one (positions ``free`` are unknowns ``unknowns``, both a run), and
+    the end conditions' scalars (``block``, by central differences: the layout is a
+    polynomial of degree 2 in them, so this is exact to rounding; only this part changes
+    with the positions)."""
+
+    def __init__(self, encoding: Encoding, positions: FloatArray, step: float) -> None:
+        self.encoding, self.step = encoding, step
+        self.scalars = encoding.layout.scalar_rows
+        every = self._columns(positions, np.arange(positions.size))
+        free = np.setdiff1d(np.arange(positions.size), self.scalars)
+        unknowns = np.argmax(np.abs(every[:, free]), axis=0)
+        self.free = slice(int(free[0]), int(free[0]) + free.size)
+        self.unknowns = slice(int(unknowns[0]), int(unknowns[0]) + free.size)
+        assert np.array_equal(free, np.arange(positions.size)[self.free])
+        assert np.array_equal(unknowns, np.arange(every.shape[0])[self.unknowns])
+        self.block = every[:, self.scalars]  # (2 K, S)
+        # the control points each scalar moves (the rows of its column that are not 0)
+        moved = (np.abs(self.block) > 0).reshape(encoding.count, 2, -1).any(axis=1)
+        self.moved, self.movers = np.nonzero(moved)
+        self.size = positions.size
+
+    def update(self, positions: FloatArray) -> None:
+        """The scalars' part at ``positions``."""
+        if self.scalars.size:
+            self.block = self._columns(positions, self.scalars)
+
+    def apply(self, step: FloatArray) -> FloatArray:
+        """``L step``: the unknowns' change for a change ``step`` of the positions."""
+        change = self.block @ step[self.scalars]
+        change[self.unknowns] += step[self.free]
+        return np.asarray(change)
+
+    def pull(self, vector: FloatArray) -> FloatArray:
+        """``L^T vector``."""
+        pulled = np.empty(self.size)
+        pulled[self.free] = vector[self.unknowns]
+        pulled[self.scalars] = self.block.T @ vector
+        return pulled
+
+    def reduce(self, normal: FloatArray) -> FloatArray:
+        """``L^T normal L``."""
+        free, scalars, unknowns = self.free, self.scalars, self.unknowns
+        reduced = np.empty((self.size, self.size))
+        reduced[free, free] = normal[unknowns, unknowns]
+        if scalars.size:
+            across = normal @ self.block  # (2 K, S)
+            reduced[free, scalars] = across[unknowns]
+            reduced[scalars, free] = across[unknowns].T
+            reduced[np.ix_(scalars, scalars)] = self.block.T @ across
+        return reduced
+
+    def least(self, share: FloatArray) -> FloatArray:
+        """Each position's least ``share`` of the control points it moves."""
+        least = np.ones(self.size)
+        unknowns = self.unknowns
+        least[self.free] = np.repeat(share[unknowns.start // 2 : unknowns.stop // 2], 2)
+        np.minimum.at(least, self.scalars[self.movers], share[self.moved])
+        return least
+
+    def _columns(self, positions: FloatArray, rows: NDArray[np.int64]) -> FloatArray:
+        """The columns ``rows`` of ``L``, by central differences."""
+        h = self.step
+        probes = np.repeat(positions[None], 2 * rows.size, axis=0)
+        index = np.arange(rows.size)
+        probes[2 * index, rows] += h
+        probes[2 * index + 1, rows] -= h
+        points = self.encoding.control_points(probes).reshape(rows.size, 2, -1)
+        matrix = ((points[:, 0] - points[:, 1]) / (2 * h)).T
+        return np.where(np.abs(matrix) > 1e-9, matrix, 0.0)
 
 
 class SmoothnessEnergy:
@@ -180,22 +260,24 @@ class SmoothnessEnergy:
         self.scale = scale
         self.margin = MARGIN_CELLS * grid.cell_size
         self.lookout = LOOKOUT_CELLS * grid.cell_size
-        self.slack = SLACK_CELLS * grid.cell_size
         self.limit = curvature_limit
         self.count = encoding.count
         pieces, order = encoding.piece_matrix().shape[:2]
         nodes = max(NODES_PER_PIECE, 4 * (order - 1) // pieces)  # a single curve needs more
-        self.curvature_nodes = _Nodes(encoding, *_gauss_nodes(encoding.breaks, nodes), 4)
+        t, weights = _gauss_nodes(encoding.breaks, nodes)
+        self.curvature_nodes = _Nodes(encoding, t, weights, 4, group=nodes)
         points = encoding.control_points(positions)
         speed = np.hypot(*self.curvature_nodes.at(points)[1].T)
         self.length = max(float(self.curvature_nodes.weights @ speed), grid.cell_size)
         spacing = min(CLEARANCE_SPACING_CELLS * grid.cell_size, CLEARANCE_SPACING_SCALE * scale)
         t, weights = _even_nodes(encoding.breaks, math.ceil(self.length / spacing) + 1)
         self.clearance_nodes = _Nodes(encoding, t, weights * self.length, 1)
-        # where each clearance node was last measured, and its clearance there (at most
-        # SLACK_CELLS beyond the lookout)
+        # where each clearance node was last measured, and a lower bound of its clearance
+        # there
         self.anchors = np.zeros((t.size, 2))
         self.anchor_clearance = np.full(t.size, -math.inf)
+        bucket = BUCKET_CELLS * grid.cell_size
+        self.nearby = NearbyObstacles(self.obstacles, self.offset + self.lookout, bucket)
         # the smoothness terms and the barriers are measured against the swarm curve's own
         # smoothness (at least FLOOR), so every path, long or short, is scaled alike
         self.norm = 1.0
@@ -204,6 +286,21 @@ class SmoothnessEnergy:
         self.norm = 1.0 / max(float(np.sum(start * start)), FLOOR)
         # sqrt(B ds / l) at every clearance node
         self.barrier_root = np.sqrt(self.norm * BARRIER / self.scale * self.clearance_nodes.weights)
+        self.layout = _Layout(encoding, positions, 1e-6 * self.margin)
+        # the gauge's residuals are linear in the control points: their J^T J is constant
+        nodes = self.curvature_nodes
+        gauge = math.sqrt(GAUGE) / self.length * np.sqrt(nodes.weights)
+        jacobian = np.zeros((gauge.size, 2, nodes.width, 2))  # (M, x and y, width, x and y)
+        jacobian[:, 0, :, 0] = jacobian[:, 1, :, 1] = gauge[:, None] * nodes.basis[:, 1]
+        self.gauge_normal = np.zeros((2 * self.count, 2 * self.count))
+        nodes.add(
+            jacobian.reshape(gauge.size, 2, -1),
+            np.zeros((gauge.size, 2)),
+            self.gauge_normal,
+            np.zeros(2 * self.count),
+        )
+        # the residuals that are not linear: bending, variation, peak (and the limit's)
+        self.curved = [0, 1, 2] if curvature_limit is None else [0, 1, 2, 5]
 
     def evaluate(self, positions: FloatArray) -> tuple[float, FloatArray, FloatArray]:
         """``E = |r|^2`` at ``positions``, and ``J^T J`` and ``J^T r`` of its residuals ``r``
@@ -211,26 +308,26 @@ class SmoothnessEnergy:
         needs."""
         points = self.encoding.control_points(positions)
         nodes = self.curvature_nodes
-        derivatives = nodes.at(points)
-        values, partial = self._geometric(derivatives)
-        count, rows = nodes.t.size, values.shape[0]
+        values, partial = self._geometric(nodes.at(points))
+        count, rows = nodes.t.size, partial.shape[0]
         # d r / d (x_k, y_k): (M, R, 2, 3) @ (M, 1, 3, width) -> (M, R, width, 2)
-        by_node = partial.transpose(1, 0, 3, 2).reshape(count, 2 * rows, 3)
+        by_node = partial.transpose(1, 0, 2, 3).reshape(count, 2 * rows, 3)
         local = np.matmul(by_node, nodes.basis[:, 1:]).reshape(count, rows, 2, nodes.width)
-        size = 2 * self.count
-        normal, gradient = np.zeros((size, size)), np.zeros(size)
         jacobian = local.transpose(0, 1, 3, 2).reshape(count, rows, -1)
-        nodes.add(jacobian, values.T, normal, gradient)
+        # the gauge's part (r = J p) is constant
+        normal = self.gauge_normal.copy()
+        gradient = self.gauge_normal @ points.reshape(-1)
+        nodes.add(jacobian, values[self.curved].T, normal, gradient)
         barrier, slope = self._clearance(points)
         near = self.clearance_nodes
         active = np.flatnonzero(barrier)  # the others add nothing
         outer = slope[active, None, :] * near.basis[active, 0, :, None]  # (A, width, 2)
         jacobian = outer.reshape(active.size, 1, 2 * near.width)
         near.add(jacobian, barrier[active, None], normal, gradient, active)
-        self.layout = self._layout_jacobian(positions)
+        self.layout.update(positions)
         self.points = points
         energy = float(np.sum(values * values) + barrier @ barrier)
-        return energy, self.layout.T @ normal @ self.layout, self.layout.T @ gradient
+        return energy, self.layout.reduce(normal), self.layout.pull(gradient)
 
     def energy(self, positions: FloatArray) -> float:
         """``E`` alone."""
@@ -243,10 +340,10 @@ class SmoothnessEnergy:
         # only the others are measured
         position = self.clearance_nodes.at(points)[0]
         moved = np.hypot(*(position - self.anchors).T)
-        near = self.anchor_clearance - moved < self.margin
+        near = np.flatnonzero(self.anchor_clearance - moved < self.margin)
         distance = np.full(position.shape[0], math.inf)
         reach = self.offset + self.margin
-        distance[near] = nearest_obstacles(self.obstacles, position[near], reach)[0] - self.offset
+        distance[near] = self.nearby(position[near], reach)[0] - self.offset
         barrier = self._barrier(distance)
         return float(np.sum(values * values) + barrier @ barrier)
 
@@ -257,7 +354,7 @@ class SmoothnessEnergy:
         leg of the control polygon (a step cannot fold the curve into a cusp); the rest of
         the curve moves in full."""
         near = self.clearance_nodes
-        change = (self.layout @ step).reshape(self.count, 2)
+        change = self.layout.apply(step).reshape(self.count, 2)
         shift = near.at(change)[0]  # (M, 2)
         towards = -np.einsum("mc,mc->m", shift, self.away)
         approaching = towards > 0
@@ -271,60 +368,69 @@ class SmoothnessEnergy:
         distance = np.hypot(change[:, 0], change[:, 1])
         share = np.minimum(1.0, REACH * shorter / np.maximum(distance, 1e-300))
         np.minimum.at(share, near.columns.reshape(-1), np.repeat(allowed, near.width))
-        moves = (np.abs(self.layout) > 0).reshape(self.count, 2, -1).any(axis=1)
-        scale = np.where(moves, share[:, None], 1.0).min(axis=0)
-        return np.asarray(step * scale, dtype=np.float64)
+        return np.asarray(step * self.layout.least(share), dtype=np.float64)
 
     def _geometric(self, derivatives: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """The geometric residuals at every curvature node and their partial derivatives in
-        the first three derivatives there: ``(R, M)`` and ``(R, M, 3, 2)``.
+        """The residuals at every curvature node (:meth:`_residuals`) and the partial
+        derivatives of the bending, variation, peak and limit ones in the first three
+        derivatives there: ``(R, M)`` and ``(R', M, 2, 3)`` (x or y, order).
 
         With ``S = |P'|^2``, ``C = P' x P''``, ``D = P' . P''`` and ``F = P' x P'''`` at a
         node, the residuals are powers of ``S`` times ``C``, ``C^2``, ``F`` and ``C D``
-        (Eq. 5 and its derivative in the arc length, times the root of ``ds``), so their
-        partials follow from those of ``S``, ``C``, ``D`` and ``F``, linear in the
-        components."""
+        (Eq. 5 and its derivative in the arc length, times the root of ``ds``), so each
+        partial is a combination of those of ``S``, ``C``, ``D`` and ``F``, which are linear
+        in the components."""
         components = np.concatenate([d.T for d in derivatives[1:]])  # x', y', x'', ...
         values = self._residuals(components)
         a, b, c, d, e, f = components
-        zero = np.zeros_like(a)
-        d_speed = np.stack([2.0 * a, 2.0 * b, zero, zero, zero, zero])  # dS: (6, M)
-        d_cross = np.stack([d, -c, -b, a, zero, zero])
-        d_dot = np.stack([c, d, a, b, zero, zero])
-        d_cross13 = np.stack([f, -e, zero, zero, -b, a])
-        speed_sq = a * a + b * b
         cross, dot, cross13 = a * d - b * c, a * c + b * d, a * f - b * e
+        quarter = (a * a + b * b) ** -0.25  # S^(-1/4)
+        q3 = quarter * quarter * quarter
+        q5 = q3 * quarter * quarter
+        q7, q9 = q5 * quarter * quarter, q5 * q3 * quarter
+        q11 = q7 * q3 * quarter
+        q15 = q11 * q3 * quarter
         root = np.sqrt(self.norm * self.curvature_nodes.weights)
-        quarter = speed_sq**-0.25
-        power = {k: quarter**k for k in (3, 5, 7, 9, 11, 15)}  # S^(-k/4)
-        scale = self.scale
+        bend = math.sqrt(self.scale) * root
+        vary = math.sqrt(VARIATION * self.scale**3) * root
+        peak = math.sqrt(PEAK * self.scale**3) * root
+        zero = np.zeros_like(a)
+        # d r = r_S dS + r_C dC + r_D dD + r_F dF, residual by residual
         rows = [
-            math.sqrt(scale) * root * (d_cross * power[5] - 1.25 * cross * power[9] * d_speed),
-            math.sqrt(VARIATION * scale**3)
-            * root
-            * (
-                d_cross13 * power[7]
-                - 1.75 * cross13 * power[11] * d_speed
-                - 3.0 * (d_cross * dot + cross * d_dot) * power[11]
-                + 8.25 * cross * dot * power[15] * d_speed
-            ),
-            math.sqrt(PEAK * scale**3)
-            * root
-            * (2.0 * cross * d_cross * power[11] - 2.75 * cross * cross * power[15] * d_speed),
+            [-1.25 * bend * cross * q9, bend * q5, zero, zero],
+            [
+                vary * (8.25 * cross * dot * q15 - 1.75 * cross13 * q11),
+                -3.0 * vary * dot * q11,
+                -3.0 * vary * cross * q11,
+                vary * q7,
+            ],
+            [-2.75 * peak * cross * cross * q15, 2.0 * peak * cross * q11, zero, zero],
         ]
-        gauge = math.sqrt(GAUGE) / self.length * np.sqrt(self.curvature_nodes.weights)
-        rows.append(np.stack([gauge, zero, zero, zero, zero, zero]))
-        rows.append(np.stack([zero, gauge, zero, zero, zero, zero]))
         if self.limit is not None:
-            active = np.abs(cross) * power[5] * quarter > self.limit  # |kappa| over the limit
-            over = (
-                np.sign(cross) * d_cross * power[5]
-                - 1.25 * np.abs(cross) * power[9] * d_speed
-                - 0.25 * self.limit * power[3] * d_speed
+            above = np.abs(cross) * q5 * quarter > self.limit  # |kappa| over the limit
+            over = math.sqrt(LIMIT * self.scale) * root * above
+            rows.append(
+                [
+                    -over * (1.25 * np.abs(cross) * q9 + 0.25 * self.limit * q3),
+                    over * np.sign(cross) * q5,
+                    zero,
+                    zero,
+                ]
             )
-            rows.append(np.where(active, math.sqrt(LIMIT * scale) * root * over, 0.0))
-        partial = np.stack(rows, axis=1)  # (6, R, M)
-        return values, np.moveaxis(partial.reshape(3, 2, *values.shape), (0, 1), (2, 3))
+        by_s, by_c, by_d, by_f = np.array(rows).transpose(1, 0, 2)  # (R', M) each
+        # dS, dC, dD and dF in the components, x and y of each order
+        partial = np.stack(
+            [
+                2.0 * a * by_s + d * by_c + c * by_d + f * by_f,
+                a * by_d - b * by_c,
+                -b * by_f,
+                2.0 * b * by_s - c * by_c + d * by_d - e * by_f,
+                a * by_c + b * by_d,
+                a * by_f,
+            ],
+            axis=-1,
+        )  # (R', M, 6): x', x'', x''', y', y'', y'''
+        return values, partial.reshape(*partial.shape[:2], 2, 3)
 
     def _residuals(self, components: FloatArray) -> FloatArray:
         """Bending, variation, peak, gauge (two) and limit residuals from ``[x', y', x'', y'',
@@ -357,19 +463,18 @@ class SmoothnessEnergy:
         node's position; keeps each node's clearance (``inf`` beyond the lookout) and
         direction away from obstacles.
 
-        Only the nodes that may be within the lookout are measured: a node's clearance, at
-        most ``SLACK_CELLS`` beyond the lookout where it was last measured, less how far it
-        has moved since, bounds it from below (the clearance is 1-Lipschitz)."""
+        Only the nodes that may be within the lookout are measured: a lower bound of a
+        node's clearance where it was last measured, less how far it has moved since, bounds
+        it from below (the clearance is 1-Lipschitz)."""
         position = self.clearance_nodes.at(points)[0]
         moved = np.hypot(*(position - self.anchors).T)
         near = np.flatnonzero(self.anchor_clearance - moved <= self.lookout)
-        reach = self.offset + self.lookout + self.slack
-        distance, nearest = nearest_obstacles(self.obstacles, position[near], reach)
+        distance, nearest, lower = self.nearby(position[near], self.offset + self.lookout)
         self.anchors[near] = position[near]
-        self.anchor_clearance[near] = np.minimum(distance - self.offset, self.lookout + self.slack)
+        self.anchor_clearance[near] = lower - self.offset
         room = np.full(position.shape[0], math.inf)
         gradient = np.zeros_like(position)
-        within = distance - self.offset <= self.lookout
+        within = np.isfinite(distance)
         away = (position[near] - nearest)[within]
         norm = np.maximum(np.hypot(away[:, 0], away[:, 1]), 1e-12)
         room[near[within]] = distance[within] - self.offset
@@ -383,20 +488,6 @@ class SmoothnessEnergy:
         """``sqrt(B ds / l) (m - d)_+ / m`` at every clearance node (``d`` beyond the radius)."""
         values = self.barrier_root * (self.margin - distance) / self.margin
         return np.where(distance < self.margin, values, 0.0)
-
-    def _layout_jacobian(self, positions: FloatArray) -> FloatArray:
-        """``d (x_0, y_0, .., x_{K-1}, y_{K-1}) / d positions``: one to one for the free inner
-        points; the end conditions' scalars by central differences (the layout is a
-        polynomial of degree 2 in them, so this is exact to rounding)."""
-        dimension = positions.size
-        h = 1e-6 * self.margin
-        probes = np.repeat(positions[None], 2 * dimension, axis=0)
-        index = np.arange(dimension)
-        probes[2 * index, index] += h
-        probes[2 * index + 1, index] -= h
-        points = self.encoding.control_points(probes).reshape(dimension, 2, 2 * self.count)
-        matrix = ((points[:, 0] - points[:, 1]) / (2 * h)).T
-        return np.where(np.abs(matrix) > 1e-9, matrix, 0.0)
 
 
 def refine(
@@ -431,7 +522,13 @@ def refine(
         if -(gradient @ step + 0.5 * step @ normal @ step) <= TOLERANCE * best:
             break
         safe = energy.safe_step(step)
+        # the cut-back bends the step: a fraction of it the model says cannot lower E is
+        # not tried
+        slope, curve = gradient @ safe, safe @ normal @ safe
+        value = best
         for fraction in STEP_FRACTIONS:
+            if fraction * (slope + 0.5 * fraction * curve) >= 0.0:
+                continue
             trial = np.clip(current + fraction * safe, lower, upper)
             value = energy.energy(trial)
             if value < best:
