@@ -287,6 +287,8 @@ class SmoothnessEnergy:
         # sqrt(B ds / l) at every clearance node
         self.barrier_root = np.sqrt(self.norm * BARRIER / self.scale * self.clearance_nodes.weights)
         self.layout = _Layout(encoding, positions, 1e-6 * self.margin)
+        # the last trial's particle, control points, derivatives and residuals
+        self.trial: tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None = None
         # the gauge's residuals are linear in the control points: their J^T J is constant
         nodes = self.curvature_nodes
         gauge = math.sqrt(GAUGE) / self.length * np.sqrt(nodes.weights)
@@ -306,9 +308,14 @@ class SmoothnessEnergy:
         """``E = |r|^2`` at ``positions``, and ``J^T J`` and ``J^T r`` of its residuals ``r``
         (the Gauss-Newton matrix and gradient of ``E / 2``); keeps what :meth:`safe_step`
         needs."""
-        points = self.encoding.control_points(positions)
         nodes = self.curvature_nodes
-        values, partial = self._geometric(nodes.at(points))
+        if self.trial is not None and np.array_equal(self.trial[0], positions):
+            _, points, derivatives, values = self.trial
+        else:
+            points = self.encoding.control_points(positions)
+            derivatives = nodes.at(points)
+            values = self._residuals(np.concatenate([d.T for d in derivatives[1:]]))
+        partial = self._partials(derivatives)
         count, rows = nodes.t.size, partial.shape[0]
         # d r / d (x_k, y_k): (M, R, 2, 3) @ (M, 1, 3, width) -> (M, R, width, 2)
         by_node = partial.transpose(1, 0, 2, 3).reshape(count, 2 * rows, 3)
@@ -329,12 +336,16 @@ class SmoothnessEnergy:
         energy = float(np.sum(values * values) + barrier @ barrier)
         return energy, self.layout.reduce(normal), self.layout.pull(gradient)
 
-    def energy(self, positions: FloatArray) -> float:
-        """``E`` alone."""
+    def energy(self, positions: FloatArray, above: float = math.inf) -> float:
+        """``E``; or, once it is known to be at least ``above``, a value of at least ``above``
+        (the barrier only adds to the geometric terms, so it is not measured then)."""
         points = self.encoding.control_points(positions)
         derivatives = self.curvature_nodes.at(points)
-        components = np.concatenate([d.T for d in derivatives[1:]])
-        values = self._residuals(components)
+        values = self._residuals(np.concatenate([d.T for d in derivatives[1:]]))
+        self.trial = positions.copy(), points, derivatives, values  # for evaluate
+        geometric = float(np.sum(values * values))
+        if geometric >= above:
+            return geometric
         # a node whose clearance where it was last measured, less how far it has moved
         # since, is still beyond the margin adds nothing (the clearance is 1-Lipschitz):
         # only the others are measured
@@ -345,7 +356,7 @@ class SmoothnessEnergy:
         reach = self.offset + self.margin
         distance[near] = self.nearby(position[near], reach)[0] - self.offset
         barrier = self._barrier(distance)
-        return float(np.sum(values * values) + barrier @ barrier)
+        return geometric + float(barrier @ barrier)
 
     def safe_step(self, step: FloatArray) -> FloatArray:
         """``step`` with the moves of some control points cut back: so that no clearance
@@ -370,10 +381,10 @@ class SmoothnessEnergy:
         np.minimum.at(share, near.columns.reshape(-1), np.repeat(allowed, near.width))
         return np.asarray(step * self.layout.least(share), dtype=np.float64)
 
-    def _geometric(self, derivatives: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """The residuals at every curvature node (:meth:`_residuals`) and the partial
-        derivatives of the bending, variation, peak and limit ones in the first three
-        derivatives there: ``(R, M)`` and ``(R', M, 2, 3)`` (x or y, order).
+    def _partials(self, derivatives: FloatArray) -> FloatArray:
+        """The partial derivatives of the bending, variation, peak and limit residuals
+        (:meth:`_residuals`) in the first three derivatives at every curvature node:
+        ``(R', M, 2, 3)`` (x or y, order).
 
         With ``S = |P'|^2``, ``C = P' x P''``, ``D = P' . P''`` and ``F = P' x P'''`` at a
         node, the residuals are powers of ``S`` times ``C``, ``C^2``, ``F`` and ``C D``
@@ -381,7 +392,6 @@ class SmoothnessEnergy:
         partial is a combination of those of ``S``, ``C``, ``D`` and ``F``, which are linear
         in the components."""
         components = np.concatenate([d.T for d in derivatives[1:]])  # x', y', x'', ...
-        values = self._residuals(components)
         a, b, c, d, e, f = components
         cross, dot, cross13 = a * d - b * c, a * c + b * d, a * f - b * e
         quarter = (a * a + b * b) ** -0.25  # S^(-1/4)
@@ -430,7 +440,7 @@ class SmoothnessEnergy:
             ],
             axis=-1,
         )  # (R', M, 6): x', x'', x''', y', y'', y'''
-        return values, partial.reshape(*partial.shape[:2], 2, 3)
+        return partial.reshape(*partial.shape[:2], 2, 3)
 
     def _residuals(self, components: FloatArray) -> FloatArray:
         """Bending, variation, peak, gauge (two) and limit residuals from ``[x', y', x'', y'',
@@ -530,7 +540,7 @@ def refine(
             if fraction * (slope + 0.5 * fraction * curve) >= 0.0:
                 continue
             trial = np.clip(current + fraction * safe, lower, upper)
-            value = energy.energy(trial)
+            value = energy.energy(trial, best)
             if value < best:
                 break
         if value >= best:
