@@ -86,7 +86,7 @@ def _residuals(energy: SmoothnessEnergy, positions: np.ndarray) -> np.ndarray:
     derivatives = energy.curvature_nodes.at(points)
     components = np.concatenate([d.T for d in derivatives[1:]])
     geometric = np.asarray(energy._residuals(components)).reshape(-1)
-    return np.concatenate([geometric, energy._clearance(points)[0]])
+    return np.concatenate([geometric, energy._clearance(energy._measure(points))[0]])
 
 
 def _central(

@@ -52,6 +52,9 @@ from planner_core.maps.grid import GridMap
 __all__ = ["Refinement", "SmoothnessEnergy", "refine"]
 
 FloatArray = NDArray[np.float64]
+# the clearance nodes' positions, the nodes measured, their clearance, nearest obstacle
+# points and lower bounds of their clearance (SmoothnessEnergy._measure)
+_Measured = tuple[FloatArray, NDArray[np.intp], FloatArray, FloatArray, FloatArray]
 
 NODES_PER_PIECE = 6
 CLEARANCE_SPACING_CELLS = 2.0
@@ -287,8 +290,8 @@ class SmoothnessEnergy:
         # sqrt(B ds / l) at every clearance node
         self.barrier_root = np.sqrt(self.norm * BARRIER / self.scale * self.clearance_nodes.weights)
         self.layout = _Layout(encoding, positions, 1e-6 * self.margin)
-        # the last trial's particle, control points, derivatives and residuals
-        self.trial: tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None = None
+        # the last trial's particle, control points, derivatives, residuals and measure
+        self.trial: tuple[FloatArray, FloatArray, FloatArray, FloatArray, _Measured] | None = None
         # the gauge's residuals are linear in the control points: their J^T J is constant
         nodes = self.curvature_nodes
         gauge = math.sqrt(GAUGE) / self.length * np.sqrt(nodes.weights)
@@ -310,11 +313,12 @@ class SmoothnessEnergy:
         needs."""
         nodes = self.curvature_nodes
         if self.trial is not None and np.array_equal(self.trial[0], positions):
-            _, points, derivatives, values = self.trial
+            _, points, derivatives, values, measured = self.trial
         else:
             points = self.encoding.control_points(positions)
             derivatives = nodes.at(points)
             values = self._residuals(np.concatenate([d.T for d in derivatives[1:]]))
+            measured = self._measure(points)
         partial = self._partials(derivatives)
         count, rows = nodes.t.size, partial.shape[0]
         # d r / d (x_k, y_k): (M, R, 2, 3) @ (M, 1, 3, width) -> (M, R, width, 2)
@@ -325,7 +329,7 @@ class SmoothnessEnergy:
         normal = self.gauge_normal.copy()
         gradient = self.gauge_normal @ points.reshape(-1)
         nodes.add(jacobian, values[self.curved].T, normal, gradient)
-        barrier, slope = self._clearance(points)
+        barrier, slope = self._clearance(measured)
         near = self.clearance_nodes
         active = np.flatnonzero(barrier)  # the others add nothing
         outer = slope[active, None, :] * near.basis[active, 0, :, None]  # (A, width, 2)
@@ -338,24 +342,21 @@ class SmoothnessEnergy:
 
     def energy(self, positions: FloatArray, above: float = math.inf) -> float:
         """``E``; or, once it is known to be at least ``above``, a value of at least ``above``
-        (the barrier only adds to the geometric terms, so it is not measured then)."""
+        (the barrier only adds to the geometric terms, so it is not measured then). Keeps
+        what it computed, for :meth:`evaluate` if the curve moves there."""
         points = self.encoding.control_points(positions)
         derivatives = self.curvature_nodes.at(points)
         values = self._residuals(np.concatenate([d.T for d in derivatives[1:]]))
-        self.trial = positions.copy(), points, derivatives, values  # for evaluate
         geometric = float(np.sum(values * values))
         if geometric >= above:
+            self.trial = None
             return geometric
-        # a node whose clearance where it was last measured, less how far it has moved
-        # since, is still beyond the margin adds nothing (the clearance is 1-Lipschitz):
-        # only the others are measured
-        position = self.clearance_nodes.at(points)[0]
-        moved = np.hypot(*(position - self.anchors).T)
-        near = np.flatnonzero(self.anchor_clearance - moved < self.margin)
-        distance = np.full(position.shape[0], math.inf)
-        reach = self.offset + self.margin
-        distance[near] = self.nearby(position[near], reach)[0] - self.offset
-        barrier = self._barrier(distance)
+        measured = self._measure(points)
+        self.trial = positions.copy(), points, derivatives, values, measured  # for evaluate
+        _, near, distance = measured[:3]
+        room = np.full(self.anchors.shape[0], math.inf)
+        room[near] = distance - self.offset
+        barrier = self._barrier(room)
         return geometric + float(barrier @ barrier)
 
     def safe_step(self, step: FloatArray) -> FloatArray:
@@ -468,18 +469,26 @@ class SmoothnessEnergy:
             rows.append(math.sqrt(LIMIT * scale) * root_ds * over)
         return np.stack(rows)
 
-    def _clearance(self, points: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """``sqrt(B ds / l) (m - d)_+ / m`` at every clearance node and its gradient in the
-        node's position; keeps each node's clearance (``inf`` beyond the lookout) and
-        direction away from obstacles.
+    def _measure(self, points: FloatArray) -> _Measured:
+        """The clearance nodes' positions, the nodes that may be within the lookout, and
+        their exact clearance within it (``inf`` beyond), nearest obstacle points and a
+        lower bound of their clearance.
 
-        Only the nodes that may be within the lookout are measured: a lower bound of a
-        node's clearance where it was last measured, less how far it has moved since, bounds
-        it from below (the clearance is 1-Lipschitz)."""
+        A lower bound of a node's clearance where it was last measured, less how far it has
+        moved since, bounds it from below (the clearance is 1-Lipschitz): only the nodes it
+        does not hold beyond the lookout are measured."""
         position = self.clearance_nodes.at(points)[0]
         moved = np.hypot(*(position - self.anchors).T)
         near = np.flatnonzero(self.anchor_clearance - moved <= self.lookout)
         distance, nearest, lower = self.nearby(position[near], self.offset + self.lookout)
+        return position, near, distance, nearest, lower
+
+    def _clearance(self, measured: _Measured) -> tuple[FloatArray, FloatArray]:
+        """``sqrt(B ds / l) (m - d)_+ / m`` at every clearance node and its gradient in the
+        node's position, from the measure of the curve (:meth:`_measure`); keeps each node's
+        clearance (``inf`` beyond the lookout) and direction away from obstacles, and where
+        each node was measured."""
+        position, near, distance, nearest, lower = measured
         self.anchors[near] = position[near]
         self.anchor_clearance[near] = lower - self.offset
         room = np.full(position.shape[0], math.inf)
