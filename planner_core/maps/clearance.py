@@ -277,8 +277,8 @@ class NearbyObstacles:
         if inside.size:
             buckets = cell[inside, 1] * self.shape[1] + cell[inside, 0]
             missing = self.first[buckets] < 0
-            if missing.any():
-                self._fill(np.unique(buckets[missing]))
+            if missing.any():  # and the buckets around them, where the curve may go next
+                self._fill(self._around(np.unique(buckets[missing])))
             offset = self.bucket * np.hypot(*(place[inside] - cell[inside] - 0.5).T)
             nearest, closest[inside] = self._nearest(buckets, xy[inside])
             # a square not in the bucket's list is farther than ``listed`` from its centre
@@ -300,6 +300,15 @@ class NearbyObstacles:
         far = distance >= reach
         distance[far], closest[far] = math.inf, xy[far]
         return distance, closest, lower
+
+    def _around(self, buckets: NDArray[np.int64]) -> NDArray[np.int64]:
+        """The buckets not filled yet of the 3 x 3 blocks around ``buckets``."""
+        rows, cols = np.divmod(buckets, self.shape[1])
+        steps = np.arange(-1, 2)
+        rows = np.clip(rows[:, None, None] + steps[None, :, None], 0, self.shape[0] - 1)
+        cols = np.clip(cols[:, None, None] + steps[None, None, :], 0, self.shape[1] - 1)
+        block = np.unique(rows * self.shape[1] + cols)
+        return block[self.first[block] < 0]
 
     def _centres(self, buckets: NDArray[np.int64]) -> FloatArray:
         """The centres of ``buckets``."""

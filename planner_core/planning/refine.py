@@ -37,6 +37,7 @@ turns back or breaks the curvature limit is not returned).
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from dataclasses import dataclass
@@ -125,11 +126,8 @@ class _Nodes:
             ],
             axis=1,
         )  # (M, orders, width)
-        # the unknowns (x_0, y_0, x_1, ...) of each node's control points, and the places of
-        # each run's block in the (2 K, 2 K) normal matrix
+        # the unknowns (x_0, y_0, x_1, ...) of each node's control points
         self.unknowns = (2 * first[piece][:, None] + np.arange(2 * self.width)).astype(np.int64)
-        runs = self.unknowns[::group]
-        self.places = (runs[:, :, None] * (2 * count) + runs[:, None, :]).reshape(-1)
         # the same rows as one sparse matrix, derivative by derivative: (orders M, K)
         rows = orders * t.size
         self.matrix = csr_array(
@@ -141,6 +139,13 @@ class _Nodes:
             shape=(rows, count),
         )
         self.orders = orders
+
+    @functools.cached_property
+    def places(self) -> NDArray[np.int64]:
+        """The places of each run's block in the ``(2 K, 2 K)`` normal matrix."""
+        runs = self.unknowns[:: self.group]
+        size = 2 * self.matrix.shape[1]
+        return (runs[:, :, None] * size + runs[:, None, :]).reshape(-1)
 
     def at(self, points: FloatArray) -> FloatArray:
         """``(orders, M, 2)``: the curve of ``points`` and its derivatives at the nodes."""
@@ -180,15 +185,12 @@ class _Layout:
 
     def __init__(self, encoding: Encoding, positions: FloatArray, step: float) -> None:
         self.encoding, self.step = encoding, step
-        self.scalars = encoding.layout.scalar_rows
-        every = self._columns(positions, np.arange(positions.size))
-        free = np.setdiff1d(np.arange(positions.size), self.scalars)
-        unknowns = np.argmax(np.abs(every[:, free]), axis=0)
-        self.free = slice(int(free[0]), int(free[0]) + free.size)
-        self.unknowns = slice(int(unknowns[0]), int(unknowns[0]) + free.size)
-        assert np.array_equal(free, np.arange(positions.size)[self.free])
-        assert np.array_equal(unknowns, np.arange(every.shape[0])[self.unknowns])
-        self.block = every[:, self.scalars]  # (2 K, S)
+        layout = encoding.layout  # [start scalars, free inner points, goal scalars]
+        self.scalars = layout.scalar_rows
+        first, free = layout.fixed_start, 2 * layout.free_points
+        self.free = slice(first, first + free)
+        self.unknowns = slice(2 * (1 + first), 2 * (1 + first) + free)
+        self.block = self._columns(positions, self.scalars)  # (2 K, S)
         # the control points each scalar moves (the rows of its column that are not 0)
         moved = (np.abs(self.block) > 0).reshape(encoding.count, 2, -1).any(axis=1)
         self.moved, self.movers = np.nonzero(moved)
@@ -234,6 +236,8 @@ class _Layout:
 
     def _columns(self, positions: FloatArray, rows: NDArray[np.int64]) -> FloatArray:
         """The columns ``rows`` of ``L``, by central differences."""
+        if rows.size == 0:
+            return np.zeros((2 * self.encoding.count, 0))
         h = self.step
         probes = np.repeat(positions[None], 2 * rows.size, axis=0)
         index = np.arange(rows.size)
@@ -564,11 +568,18 @@ def refine(
 
 def _gauss_nodes(breaks: FloatArray, count: int) -> tuple[FloatArray, FloatArray]:
     """Gauss-Legendre nodes of every piece ``[breaks[i], breaks[i + 1]]`` and their weights."""
-    nodes, weights = np.polynomial.legendre.leggauss(count)
+    nodes, weights = _legendre(count)
     left, right = breaks[:-1, None], breaks[1:, None]
     half = 0.5 * (right - left)
     t = (0.5 * (left + right) + half * nodes[None, :]).reshape(-1)
     return t, (half * weights[None, :]).reshape(-1)
+
+
+@functools.cache
+def _legendre(count: int) -> tuple[FloatArray, FloatArray]:
+    """The Gauss-Legendre rule of ``count`` nodes on [-1, 1]."""
+    nodes, weights = np.polynomial.legendre.leggauss(count)
+    return nodes, weights
 
 
 def _even_nodes(breaks: FloatArray, count: int) -> tuple[FloatArray, FloatArray]:
@@ -576,10 +587,7 @@ def _even_nodes(breaks: FloatArray, count: int) -> tuple[FloatArray, FloatArray]
     share of ``t`` each stands for (summing to 1)."""
     spans = np.diff(breaks)
     per_piece = np.maximum(np.ceil(count * spans).astype(np.int64), 1)
-    t = np.concatenate(
-        [
-            lo + (np.arange(n) + 0.5) * (hi - lo) / n
-            for lo, hi, n in zip(breaks[:-1], breaks[1:], per_piece, strict=True)
-        ]
-    )
-    return t, np.repeat(spans / per_piece, per_piece)
+    share = np.repeat(spans / per_piece, per_piece)
+    starts = np.cumsum(per_piece) - per_piece
+    within = np.arange(share.size) - np.repeat(starts, per_piece)  # a node's place in its piece
+    return np.repeat(breaks[:-1], per_piece) + (within + 0.5) * share, share
