@@ -371,19 +371,17 @@ class SmoothnessEnergy:
         the curve moves in full."""
         near = self.clearance_nodes
         change = self.layout.apply(step).reshape(self.count, 2)
-        shift = near.at(change)[0]  # (M, 2)
-        towards = -np.einsum("mc,mc->m", shift, self.away)
-        approaching = towards > 0
-        allowed = np.ones(near.t.size)
-        room = np.maximum(self.room[approaching], 0.0)
-        allowed[approaching] = np.minimum(1.0, 0.5 * room / towards[approaching])
+        towards = -np.einsum("mc,mc->m", near.at(change)[0], self.away)
+        room = np.maximum(self.room, 0.0)
+        cut = np.flatnonzero(towards > 0.5 * room)  # the nodes that would move too near
+        allowed = 0.5 * room[cut] / towards[cut]
         # each control point moves by the least share its nodes and its legs allow, and
         # each unknown of the particle by the least share of the control points it moves
         legs = np.hypot(*np.diff(self.points, axis=0).T)
         shorter = np.minimum(np.concatenate([[np.inf], legs]), np.concatenate([legs, [np.inf]]))
         distance = np.hypot(change[:, 0], change[:, 1])
         share = np.minimum(1.0, REACH * shorter / np.maximum(distance, 1e-300))
-        np.minimum.at(share, near.columns.reshape(-1), np.repeat(allowed, near.width))
+        np.minimum.at(share, near.columns[cut].reshape(-1), np.repeat(allowed, near.width))
         return np.asarray(step * self.layout.least(share), dtype=np.float64)
 
     def _partials(self, derivatives: FloatArray) -> FloatArray:
