@@ -291,6 +291,12 @@ class SmoothnessEnergy:
         components = np.concatenate([d.T for d in self.curvature_nodes.at(points)[1:]])
         start = self._residuals(components)[:3]
         self.norm = 1.0 / max(float(np.sum(start * start)), FLOOR)
+        # the bending, variation, peak and limit residuals' factors at every curvature node
+        root = np.sqrt(self.norm * self.curvature_nodes.weights)
+        self.roots = [
+            math.sqrt(factor * scale**power) * root
+            for factor, power in ((1.0, 1), (VARIATION, 3), (PEAK, 3), (LIMIT, 1))
+        ]
         # sqrt(B ds / l) at every clearance node
         self.barrier_root = np.sqrt(self.norm * BARRIER / self.scale * self.clearance_nodes.weights)
         self.layout = _Layout(encoding, positions, 1e-6 * self.margin)
@@ -403,47 +409,35 @@ class SmoothnessEnergy:
         q7, q9 = q5 * quarter * quarter, q5 * q3 * quarter
         q11 = q7 * q3 * quarter
         q15 = q11 * q3 * quarter
-        root = np.sqrt(self.norm * self.curvature_nodes.weights)
-        bend = math.sqrt(self.scale) * root
-        vary = math.sqrt(VARIATION * self.scale**3) * root
-        peak = math.sqrt(PEAK * self.scale**3) * root
-        zero = np.zeros_like(a)
-        # d r = r_S dS + r_C dC + r_D dD + r_F dF, residual by residual
-        rows = [
-            [-1.25 * bend * cross * q9, bend * q5, zero, zero],
-            [
-                vary * (8.25 * cross * dot * q15 - 1.75 * cross13 * q11),
-                -3.0 * vary * dot * q11,
-                -3.0 * vary * cross * q11,
-                vary * q7,
-            ],
-            [-2.75 * peak * cross * cross * q15, 2.0 * peak * cross * q11, zero, zero],
+        bend, vary, peak = self.roots[:3]
+        # d r = r_S dS + r_C dC (+ r_D dD + r_F dF for the variation), residual by residual
+        by_s = [
+            -1.25 * bend * cross * q9,
+            vary * (8.25 * cross * dot * q15 - 1.75 * cross13 * q11),
+            -2.75 * peak * cross * cross * q15,
         ]
+        by_c = [bend * q5, -3.0 * vary * dot * q11, 2.0 * peak * cross * q11]
         if self.limit is not None:
             above = np.abs(cross) * q5 * quarter > self.limit  # |kappa| over the limit
-            over = math.sqrt(LIMIT * self.scale) * root * above
-            rows.append(
-                [
-                    -over * (1.25 * np.abs(cross) * q9 + 0.25 * self.limit * q3),
-                    over * np.sign(cross) * q5,
-                    zero,
-                    zero,
-                ]
-            )
-        by_s, by_c, by_d, by_f = np.array(rows).transpose(1, 0, 2)  # (R', M) each
-        # dS, dC, dD and dF in the components, x and y of each order
-        partial = np.stack(
-            [
-                2.0 * a * by_s + d * by_c + c * by_d + f * by_f,
-                a * by_d - b * by_c,
-                -b * by_f,
-                2.0 * b * by_s - c * by_c + d * by_d - e * by_f,
-                a * by_c + b * by_d,
-                a * by_f,
-            ],
-            axis=-1,
-        )  # (R', M, 6): x', x'', x''', y', y'', y'''
-        return partial.reshape(*partial.shape[:2], 2, 3)
+            over = self.roots[3] * above
+            by_s.append(-over * (1.25 * np.abs(cross) * q9 + 0.25 * self.limit * q3))
+            by_c.append(over * np.sign(cross) * q5)
+        s_, c_ = np.stack(by_s), np.stack(by_c)  # (R', M)
+        # dS = (2 x', 2 y', 0, ..), dC = (y'', -x'', -y', x', 0, 0), dD = (x'', y'', x', y', 0, 0),
+        # dF = (y''', -x''', 0, 0, -y', x'): x and y of each order
+        partial = np.zeros((s_.shape[0], a.size, 2, 3))
+        partial[:, :, 0, 0] = 2.0 * a * s_ + d * c_
+        partial[:, :, 0, 1] = -b * c_
+        partial[:, :, 1, 0] = 2.0 * b * s_ - c * c_
+        partial[:, :, 1, 1] = a * c_
+        by_d, by_f = -3.0 * vary * cross * q11, vary * q7  # the variation's
+        partial[1, :, 0, 0] += c * by_d + f * by_f
+        partial[1, :, 0, 1] += a * by_d
+        partial[1, :, 0, 2] = -b * by_f
+        partial[1, :, 1, 0] += d * by_d - e * by_f
+        partial[1, :, 1, 1] += b * by_d
+        partial[1, :, 1, 2] = a * by_f
+        return partial
 
     def _residuals(self, components: FloatArray) -> FloatArray:
         """Bending, variation, peak, gauge (two) and limit residuals from ``[x', y', x'', y'',
