@@ -12,7 +12,7 @@ over the same particle (so the end headings and curvatures stay held by construc
 with ``l`` the robot's scale (the route margin: the robot radius, at least two cells), ``L_0``
 the swarm curve's length, ``S_0`` the first three terms on the swarm's curve (at least
 ``FLOOR``: so long and short paths are weighed alike), ``d`` the robot disc's exact clearance
-on the map as given (:func:`~planner_core.maps.clearance.nearest_obstacles`), ``m`` a margin
+on the map as given (:class:`~planner_core.maps.clearance.NearbyObstacles`), ``m`` a margin
 of ``MARGIN_CELLS`` cells and ``k`` the curvature limit (``docs/design.md``, "The
 refinement"). The first three terms are the bending energy, the variation of the curvature
 and a soft peak of it; the fourth shortens the curve and fixes its parametrisation (every
@@ -24,12 +24,17 @@ curve never jumps into one.
 ``E`` is a sum of squares of per-node residuals, and each residual depends only on the curve's
 position and first three derivatives at its node, which are linear in the control points. A
 node of the composite curve sees six control points (a single Bezier curve all of them), so
-the Gauss-Newton matrix is assembled from one small block per node: the residuals' partial
-derivatives (in closed form, vectorised over the nodes) times the local basis. The curvature
-terms are taken at Gauss-Legendre nodes of every piece, the clearance at points every
+the Gauss-Newton matrix is assembled from one small block per piece: the residuals' partial
+derivatives (in closed form, vectorised over the nodes) times the local basis (the gauge's
+residuals are linear, so their part is built once). The curvature terms are taken at
+Gauss-Legendre nodes of every piece, the clearance at points every
 ``CLEARANCE_SPACING_CELLS`` cells of the curve (at most ``CLEARANCE_SPACING_SCALE`` of the
 robot's scale); only the points that may be within the lookout of an obstacle are measured
-again after a step.
+again, a trial's measure serving the step that takes it.
+
+The step: Levenberg-Marquardt's, cut back (:meth:`SmoothnessEnergy.safe_step`), then the first
+of ``STEP_FRACTIONS`` of it that lowers ``E``; the cut-back bends the step, so a fraction the
+Gauss-Newton model says cannot lower ``E`` is not tried.
 
 The result is a proposal: the planner's exact verdict decides (a refined curve that collides,
 turns back or breaks the curvature limit is not returned).
