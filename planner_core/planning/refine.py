@@ -48,6 +48,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg
 from numpy.typing import NDArray
 from scipy.sparse import csr_array
 
@@ -537,7 +538,7 @@ def refine(
         diagonal = np.diag(normal)
         floor = 1e-12 * max(float(diagonal.max()), 1.0)
         damped = normal + np.diag(damping * np.maximum(diagonal, floor))
-        step = np.asarray(-np.linalg.solve(damped, gradient), dtype=np.float64)
+        step = -_solve(damped, gradient)
         # the Gauss-Newton model's decrease of E / 2 for the full step: converged when small
         if -(gradient @ step + 0.5 * step @ normal @ step) <= TOLERANCE * best:
             break
@@ -561,6 +562,16 @@ def refine(
         damping = max(damping / 3.0, 1e-9) if fraction == 1.0 else damping * 2.0
         taken += 1
     return Refinement(current, initial, best, taken)
+
+
+def _solve(matrix: FloatArray, vector: FloatArray) -> FloatArray:
+    """``matrix^-1 vector`` for a damped Gauss-Newton matrix: by Cholesky (it is positive
+    definite), by LU should rounding make it not quite so."""
+    try:
+        factor = scipy.linalg.cho_factor(matrix, check_finite=False)
+        return np.asarray(scipy.linalg.cho_solve(factor, vector, check_finite=False))
+    except np.linalg.LinAlgError:
+        return np.asarray(np.linalg.solve(matrix, vector), dtype=np.float64)
 
 
 def _gauss_nodes(breaks: FloatArray, count: int) -> tuple[FloatArray, FloatArray]:
