@@ -356,24 +356,19 @@ class SmoothnessEnergy:
         energy = float(np.sum(values * values) + barrier @ barrier)
         return energy, self.layout.reduce(normal), self.layout.pull(gradient)
 
-    def energy(self, positions: FloatArray, above: float = math.inf) -> float:
-        """``E``; or, once it is known to be at least ``above``, a value of at least ``above``
-        (the barrier only adds to the geometric terms, so it is not measured then). Keeps
-        what it computed, for :meth:`evaluate` if the curve moves there."""
+    def energy(self, positions: FloatArray) -> float:
+        """``E`` alone; keeps what it computed, for :meth:`evaluate` if the curve moves
+        there."""
         points = self.encoding.control_points(positions)
         derivatives = self.curvature_nodes.at(points)
         values = self._residuals(np.concatenate([d.T for d in derivatives[1:]]))
-        geometric = float(np.sum(values * values))
-        if geometric >= above:
-            self.trial = None
-            return geometric
         measured = self._measure(points)
         self.trial = positions.copy(), points, derivatives, values, measured  # for evaluate
         _, near, distance = measured[:3]
         room = np.full(self.anchors.shape[0], math.inf)
         room[near] = distance - self.offset
         barrier = self._barrier(room)
-        return geometric + float(barrier @ barrier)
+        return float(np.sum(values * values) + barrier @ barrier)
 
     def safe_step(self, step: FloatArray) -> FloatArray:
         """``step`` with the moves of some control points cut back: so that no clearance
@@ -551,7 +546,7 @@ def refine(
             if fraction * (slope + 0.5 * fraction * curve) >= 0.0:
                 continue
             trial = np.clip(current + fraction * safe, lower, upper)
-            value = energy.energy(trial, best)
+            value = energy.energy(trial)
             if value < best:
                 break
         if value >= best:
