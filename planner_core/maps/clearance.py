@@ -230,24 +230,27 @@ class NearbyObstacles:
     of the map (a curve being refined), asked about again and again; and a lower bound of
     the distance beyond the reach.
 
-    The map is cut into square buckets of ``bucket`` map units (a ring of them beyond the
-    map too). A bucket is filled the first time a point falls in it (the buckets a call
-    needs together, two queries of the map's k-d tree): with a lower bound of the clearance
-    of its centre and the boundary squares whose centre lies within ``reach``, half the
-    bucket's diagonal and half a cell's diagonal of its centre. Every square within
-    ``reach`` of a point in the bucket is among those, so the point's nearest obstacle is
-    the nearest of them, exact.
+    The map is cut into square buckets of ``bucket`` map units, with a ring of them round it
+    at least ``reach`` wide (a point beyond that is beyond the reach). A bucket is filled
+    the first time a point falls in it, with the buckets around it (all a call needs
+    together, two queries of the map's k-d tree): with a lower bound of the clearance of its
+    centre and the boundary squares whose centre lies within ``reach``, half the bucket's
+    diagonal and half a cell's diagonal of its centre. Every square within ``reach`` of a
+    point in the bucket is among those, so the point's nearest obstacle is the nearest of
+    them, exact.
     """
 
     def __init__(self, grid: GridMap, reach: float, bucket: float) -> None:
         self.grid, self.reach, self.bucket = grid, reach, bucket
         self.tree, self.lows = grid.derived("boundary_tree", lambda: _boundary_tree(grid))
         x_min, x_max, y_min, y_max = grid.extent
-        self.corner = np.array([x_min - bucket, y_min - bucket])
+        ring = math.ceil(reach / bucket)  # buckets beyond the map on each side
+        self.corner = np.array([x_min - ring * bucket, y_min - ring * bucket])
         self.shape = (
-            math.ceil((y_max - y_min) / bucket) + 2,
-            math.ceil((x_max - x_min) / bucket) + 2,
+            math.ceil((y_max - y_min) / bucket) + 2 * ring,
+            math.ceil((x_max - x_min) / bucket) + 2 * ring,
         )
+        self.last = np.array([self.shape[1] - 1, self.shape[0] - 1])  # (column, row)
         # every square within ``listed`` of a bucket's centre is in its list
         self.listed = reach + bucket * math.sqrt(0.5)
         # bucket b's squares are squares[first[b] : first[b] + counts[b]] (-1: not filled
@@ -270,31 +273,24 @@ class NearbyObstacles:
         if self.tree is None or xy.size == 0:
             return distance, closest, distance.copy()
         place = (xy - self.corner) / self.bucket
-        cell = np.floor(place).astype(np.int64)
-        on = (cell >= 0).all(axis=1) & (cell[:, 1] < self.shape[0]) & (cell[:, 0] < self.shape[1])
-        lower = np.zeros(xy.shape[0])
-        inside = np.flatnonzero(on)
-        if inside.size:
-            buckets = cell[inside, 1] * self.shape[1] + cell[inside, 0]
-            missing = self.first[buckets] < 0
-            if missing.any():  # and the buckets around them, where the curve may go next
-                self._fill(self._around(np.unique(buckets[missing])))
-            offset = self.bucket * np.hypot(*(place[inside] - cell[inside] - 0.5).T)
-            nearest, closest[inside] = self._nearest(buckets, xy[inside])
-            # a square not in the bucket's list is farther than ``listed`` from its centre
-            unlisted = self.listed - offset
-            distance[inside] = np.where(nearest <= unlisted, nearest, math.inf)
-            lower[inside] = np.maximum(np.minimum(nearest, unlisted), self.clear[buckets] - offset)
-        outside = np.flatnonzero(~on)  # far off the map: measured on the tree
-        if outside.size:
-            distance[outside], closest[outside] = nearest_obstacles(
-                self.grid, xy[outside], self.reach
-            )
-            lower[outside] = np.where(np.isfinite(distance[outside]), distance[outside], self.reach)
+        # a point beyond the ring of buckets round the map is beyond the reach: any bucket
+        # near it does (NaN of a degenerate curve too)
+        cell = np.clip(np.floor(np.nan_to_num(place, nan=-1.0)), 0, self.last).astype(np.int64)
+        buckets = cell[:, 1] * self.shape[1] + cell[:, 0]
+        missing = self.first[buckets] < 0
+        if missing.any():  # and the buckets around them, where the curve may go next
+            self._fill(self._around(np.unique(buckets[missing])))
+        offset = self.bucket * np.hypot(*(place - cell - 0.5).T)
+        nearest, closest = self._nearest(buckets, xy)
+        # a square not in the bucket's list is farther than ``listed`` from its centre
+        unlisted = self.listed - offset
+        distance = np.where(nearest <= unlisted, nearest, math.inf)
+        lower = np.maximum(np.minimum(nearest, unlisted), self.clear[buckets] - offset)
+        lower = np.where(np.isinf(distance), np.maximum(lower, self.reach), lower)
         # a point inside a blocked cell (not only a boundary one) is at 0
         col, row = np.floor((xy - self.grid.origin) / self.grid.cell_size).astype(np.int64).T
         height, width = self.grid.blocked.shape
-        blocked = np.flatnonzero((col >= 0) & (col < width) & (row >= 0) & (row < height))
+        blocked = np.flatnonzero((np.minimum(col, row) >= 0) & (col < width) & (row < height))
         blocked = blocked[self.grid.blocked[row[blocked], col[blocked]]]
         distance[blocked], closest[blocked], lower[blocked] = 0.0, xy[blocked], 0.0
         far = distance >= reach
