@@ -49,3 +49,7 @@ def test_nearby_obstacles_match_the_exact_clearance_as_the_points_move() -> None
     distance, closest, lower = nearby(inside, reach)
     np.testing.assert_array_equal(distance, [0.0, 0.0])
     np.testing.assert_array_equal(lower, [0.0, 0.0])
+    degenerate = np.array([[np.nan, 1.0], [np.inf, 2.0], [-1e9, 3.0]])  # a trial gone wrong
+    distance, closest, lower = nearby(degenerate, reach)
+    np.testing.assert_array_equal(distance, [np.inf] * 3)
+    np.testing.assert_array_equal(closest, degenerate)

@@ -268,14 +268,18 @@ class NearbyObstacles:
         point, as :func:`nearest_obstacles` (``reach`` at most the one given at
         construction); and a lower bound of the distance, the distance itself where that is
         below the reach."""
-        xy = np.asarray(points, dtype=np.float64).reshape(-1, 2)
-        distance, closest = np.full(xy.shape[0], math.inf), xy.copy()
-        if self.tree is None or xy.size == 0:
-            return distance, closest, distance.copy()
+        given = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        if self.tree is None or given.size == 0:
+            return (
+                np.full(given.shape[0], math.inf),
+                given.copy(),
+                np.full(given.shape[0], math.inf),
+            )
+        xy = np.where(np.isfinite(given), given, -1e300)  # a degenerate point: far off the map
         place = (xy - self.corner) / self.bucket
         # a point beyond the ring of buckets round the map is beyond the reach: any bucket
-        # near it does (NaN of a degenerate curve too)
-        cell = np.clip(np.floor(np.nan_to_num(place, nan=-1.0)), 0, self.last).astype(np.int64)
+        # near it does
+        cell = np.clip(np.floor(place), 0, self.last).astype(np.int64)
         buckets = cell[:, 1] * self.shape[1] + cell[:, 0]
         missing = self.first[buckets] < 0
         if missing.any():  # and the buckets around them, where the curve may go next
@@ -288,13 +292,14 @@ class NearbyObstacles:
         lower = np.maximum(np.minimum(nearest, unlisted), self.clear[buckets] - offset)
         lower = np.where(np.isinf(distance), np.maximum(lower, self.reach), lower)
         # a point inside a blocked cell (not only a boundary one) is at 0
-        col, row = np.floor((xy - self.grid.origin) / self.grid.cell_size).astype(np.int64).T
         height, width = self.grid.blocked.shape
+        spot = np.floor((xy - self.grid.origin) / self.grid.cell_size)
+        col, row = np.clip(spot, -1, [width, height]).astype(np.int64).T
         blocked = np.flatnonzero((np.minimum(col, row) >= 0) & (col < width) & (row < height))
         blocked = blocked[self.grid.blocked[row[blocked], col[blocked]]]
         distance[blocked], closest[blocked], lower[blocked] = 0.0, xy[blocked], 0.0
         far = distance >= reach
-        distance[far], closest[far] = math.inf, xy[far]
+        distance[far], closest[far] = math.inf, given[far]
         return distance, closest, lower
 
     def _around(self, buckets: NDArray[np.int64]) -> NDArray[np.int64]:
