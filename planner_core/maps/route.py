@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import tcod.path
@@ -197,9 +198,8 @@ class RouteField:
         q0, q1, p0, p1 = r0 // COARSE, -(-r1 // COARSE), c0 // COARSE, -(-c1 // COARSE)
         self.coarse_cost[q0:q1, p0:p1] = np.rint(total / np.maximum(count, 1))
         around = _free_around(blocked, r0, r1, c0, c1, COARSE)  # whole blocks: the tile's are
-        self.coarse_diagonals[:, q0:q1, p0:p1] = _diagonal_moves(
-            _blocks(around, COARSE).any(axis=3).any(axis=1)
-        )
+        coarse_free = np.any(np.any(_blocks(around, COARSE), axis=3), axis=1)
+        self.coarse_diagonals[:, q0:q1, p0:p1] = _diagonal_moves(coarse_free)
         self._built[tile_row, tile_col] = True
 
 
@@ -218,7 +218,7 @@ def _free_around(
     return free
 
 
-def _blocks(cells: NDArray[np.generic], size: int) -> NDArray[np.generic]:
+def _blocks(cells: NDArray[Any], size: int) -> NDArray[Any]:
     """``(rows, size, cols, size)``: the array cut in ``size`` x ``size`` blocks, padded with
     zeros (False) to whole blocks."""
     height, width = cells.shape
@@ -313,7 +313,7 @@ def _coarse_to_fine(
             )
             path = _search(corridor, diagonals[:, *box], inner_start, inner_goal, 1.0, unit)
             if path.size:
-                return path + [top, left]
+                return path + np.array([top, left], dtype=np.int64)
     return _search(cost, diagonals, start, goal, greedy, unit)
 
 
