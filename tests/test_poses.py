@@ -253,11 +253,29 @@ def test_a_hook_in_a_slow_stretch_is_a_turn_on_the_spot_too() -> None:
     assert _reversals(encoding, points)
 
 
-def test_poses_every_resolution_of_arc_length_lie_on_the_curve() -> None:
-    polygon = np.cumsum(np.random.default_rng(1).normal(size=(30, 2)) + [1.0, 0.3], axis=0)
-    curve = CompositeCurve.through(polygon, np.zeros((56, 2)))
+def _composite(polygon: np.ndarray) -> Encoding:
+    return CompositeCurve.through(polygon, np.zeros((56, 2)))
+
+
+def _single(polygon: np.ndarray) -> Encoding:
+    return BezierCurve(polygon[0], polygon[-1], len(polygon) - 2, np.zeros((2 * len(polygon), 2)))
+
+
+@pytest.mark.parametrize(
+    ("encoding_of", "count", "offset"),
+    [(_composite, 30, 0.0), (_single, 31, 1000.0)],
+    ids=["composite", "single-degree-30-far-from-origin"],
+)
+def test_poses_every_resolution_of_arc_length_lie_on_the_curve(
+    encoding_of: object, count: int, offset: float
+) -> None:
+    """On a composite curve's quintic pieces, and on a single curve of a high degree far from
+    the origin (where a monomial form would be off by centimetres)."""
+    steps = np.random.default_rng(1).normal(size=(count, 2)) + [1.0, 0.3]
+    polygon = np.cumsum(steps, axis=0) + offset
+    curve = encoding_of(polygon)  # type: ignore[operator]
     poses = along_arc_length(curve.pieces(polygon), 0.05)
-    dense = curve.profile(polygon, 400_001)
+    dense = curve.profile(polygon, 400_001 if count < 31 else 100_001)
     total = dense.s[-1]
     assert len(poses) == math.floor(total / 0.05) + 1 + (total % 0.05 > 1e-9)
     stations = np.minimum(np.arange(len(poses)) * 0.05, total)

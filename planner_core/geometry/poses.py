@@ -5,8 +5,8 @@ ROS gives orientations as unit quaternions ``(x, y, z, w)``; a planar robot's ya
 quaternion ``(0, 0, sin(h / 2), cos(h / 2))``. :func:`quaternion_yaw` reads any quaternion as
 tf2's ``getYaw`` does. :func:`along_arc_length` gives the poses a ``nav_msgs/Path`` holds:
 points of the curve every ``spacing`` of arc length (Nav2's planners: one per map cell) with
-the curve's heading there, found exactly on the curve's Bezier pieces (in monomial form,
-evaluated by Horner's rule), not interpolated between samples.
+the curve's heading there, found exactly on the curve's Bezier pieces (low-degree ones in
+monomial form, by Horner's rule), not interpolated between samples.
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ FloatArray = NDArray[np.float64]
 _NODES, _WEIGHTS = np.polynomial.legendre.leggauss(8)
 _INTERVALS = 64
 _NEWTON_STEPS = 2
+HORNER_DEGREE = 7
 
 
 @dataclass(frozen=True)
@@ -65,7 +66,8 @@ def quaternion_yaw(x: float, y: float, z: float, w: float) -> float:
 
 def _power_coefficients(points: FloatArray) -> FloatArray:
     """``(P, n + 1, 2)`` monomial coefficients ``a_k`` (``P(u) = sum a_k u^k``) of Bezier
-    pieces ``(P, n + 1, 2)``: ``a_k = C(n, k) sum_i (-1)^(k - i) C(k, i) p_i``."""
+    pieces ``(P, n + 1, 2)``: ``a_k = C(n, k) sum_i (-1)^(k - i) C(k, i) p_i``, taken about
+    each piece's first point (so far from the origin the sums lose no digits to it)."""
     degree = points.shape[1] - 1
     change = np.array(
         [
@@ -74,16 +76,35 @@ def _power_coefficients(points: FloatArray) -> FloatArray:
         ],
         dtype=np.float64,
     )
-    return np.asarray(change @ points)
+    coefficients = change @ (points - points[:, :1])
+    coefficients[:, 0] += points[:, 0]
+    return np.asarray(coefficients)
 
 
-def _point(coefficients: FloatArray, piece: NDArray[np.int64], u: FloatArray) -> FloatArray:
-    """Piece ``piece[m]`` of monomial ``coefficients`` ``(P, n + 1, 2)`` at ``u[m]`` (Horner)."""
-    own = coefficients[piece]
-    value = own[:, -1]
-    for k in range(coefficients.shape[1] - 2, -1, -1):
-        value = value * u[:, None] + own[:, k]
-    return np.asarray(value)
+class _Pieces:
+    """Points of Bezier pieces ``(P, n + 1, 2)`` at a parameter per point: by Horner's rule on
+    the monomial form for a low degree (a composite curve's or cubic segments'), by de
+    Casteljau's algorithm for a high one (a single curve's), where the monomial form loses
+    digits (its coefficients grow as ``3^n``: at degree 24, 1e-4 of the curve's extent)."""
+
+    def __init__(self, points: FloatArray) -> None:
+        self.points = points
+        horner = points.shape[1] - 1 <= HORNER_DEGREE
+        self.coefficients = _power_coefficients(points) if horner else None
+
+    def at(self, piece: NDArray[np.int64], u: FloatArray) -> FloatArray:
+        """Piece ``piece[m]`` at ``u[m]``: ``(M, 2)``."""
+        if self.coefficients is None:
+            level = self.points[piece]
+            weight = u[:, None, None]
+            while level.shape[1] > 1:
+                level = level[:, :-1] + weight * (level[:, 1:] - level[:, :-1])
+            return np.asarray(level[:, 0])
+        own = self.coefficients[piece]
+        value = own[:, -1]
+        for k in range(own.shape[1] - 2, -1, -1):
+            value = value * u[:, None] + own[:, k]
+        return np.asarray(value)
 
 
 def along_arc_length(pieces: ArrayLike, spacing: float) -> FloatArray:
@@ -114,15 +135,15 @@ def along_arc_length(pieces: ArrayLike, spacing: float) -> FloatArray:
     fraction = (stations - cumulative[cell]) / np.maximum(lengths[cell], 1e-300)
     u = low + 2.0 * half * np.clip(fraction, 0.0, 1.0)
     owners = np.repeat(piece, _NODES.size)
-    position, tangent = _power_coefficients(chain), _power_coefficients(hodograph)
+    position, tangent = _Pieces(chain), _Pieces(hodograph)
     for _ in range(_NEWTON_STEPS):
         middle, width = 0.5 * (low + u), 0.5 * (u - low)
         inside = (middle[:, None] + width[:, None] * _NODES[None, :]).reshape(-1)
-        along = _point(tangent, owners, inside).reshape(-1, _NODES.size, 2)
+        along = tangent.at(owners, inside).reshape(-1, _NODES.size, 2)
         covered = (np.hypot(along[..., 0], along[..., 1]) * _WEIGHTS).sum(axis=1) * width
-        rate = np.hypot(*_point(tangent, piece, u).T)
+        rate = np.hypot(*tangent.at(piece, u).T)
         u = np.clip(u - (cumulative[cell] + covered - stations) / np.maximum(rate, 1e-300), 0, 1)
-    points = _point(position, piece, u)
-    heading = _point(tangent, piece, u)
+    points = position.at(piece, u)
+    heading = tangent.at(piece, u)
     points[0], points[-1] = chain[0, 0], chain[-1, -1]
     return np.column_stack([points, np.arctan2(heading[:, 1], heading[:, 0])])
