@@ -53,6 +53,9 @@ class OptimizeResult:
             ``"time_budget_exhausted"``.
         message: a human-readable account of the status.
         elapsed_s: wall time of the run.
+        personal_bests: every particle's best position, shape ``(S, D)`` (``(R, S, D)``
+            batched); None where no swarm ran.
+        personal_best_costs: their costs, shape ``(S,)`` (``(R, S)``).
     """
 
     x: NDArray[np.float64]
@@ -66,6 +69,8 @@ class OptimizeResult:
     status: Status = "succeeded"
     message: str = ""
     elapsed_s: float = 0.0
+    personal_bests: NDArray[np.float64] | None = None
+    personal_best_costs: NDArray[np.float64] | None = None
 
     @property
     def success(self) -> bool:

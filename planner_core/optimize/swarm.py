@@ -322,4 +322,6 @@ def make_result(
         status=status,
         message=message,
         elapsed_s=elapsed,
+        personal_bests=swarm.pbest_position[0].copy() if single else swarm.pbest_position.copy(),
+        personal_best_costs=swarm.pbest_cost[0].copy() if single else swarm.pbest_cost.copy(),
     )

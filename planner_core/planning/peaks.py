@@ -34,9 +34,19 @@ from planner_core.geometry.curves import Encoding, SampledCurve
 from planner_core.geometry.smoothness import sign_changes
 from planner_core.maps.clearance import nearest_obstacles
 from planner_core.maps.grid import GridMap
+from planner_core.optimize import OptimizeResult
 from planner_core.planning.cost import CostWeights
 
-__all__ = ["PEAK_ITERATIONS", "PEAK_SAMPLES", "ROUNDS", "ROWS", "lower_peaks"]
+__all__ = [
+    "PEAK_ITERATIONS",
+    "PEAK_SAMPLES",
+    "PEAK_STARTS",
+    "ROUNDS",
+    "ROWS",
+    "lower_peaks",
+    "lowered",
+    "polish_starts",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -45,6 +55,10 @@ ROWS = 24
 ROUNDS = 2
 PEAK_ITERATIONS = 6
 WINDOW = 8
+END_LOBE_TURN = np.radians(15.0)
+STRAIGHTEN_COST = 0.05
+PEAK_STARTS = 2
+START_SPACING_CELLS = 1.0
 REACH_CELLS = 4.0
 SLACK_CELLS = 1e-3
 STEP = 1e-6
@@ -62,10 +76,12 @@ class _Terms:
     kappa: FloatArray
     dkappa: FloatArray
     clearance: FloatArray
+    straight: FloatArray
     d_length: FloatArray
     d_kappa: FloatArray
     d_dkappa: FloatArray
     d_clearance: FloatArray
+    d_straight: FloatArray
 
 
 class _Epigraph:
@@ -84,6 +100,8 @@ class _Epigraph:
         self.near = np.arange(0)
         self.normal = np.zeros((0, 2))
         self.offset = np.zeros(0)
+        self.lobe = np.arange(0)
+        self.lobe_sign = np.zeros(0)
         self._at: FloatArray | None = None
         self._terms: _Terms | None = None
 
@@ -96,6 +114,7 @@ class _Epigraph:
         self.near = np.argsort(clearance)[:ROWS]
         self.normal = normal[self.near]
         self.offset = clearance[self.near] - np.sum(self.normal * points[self.near], axis=1)
+        self.lobe, self.lobe_sign = _end_lobes(self.curve, self.encoding, x)
         self._at = None
 
     def terms(self, x: FloatArray, slopes: bool = False) -> _Terms:
@@ -116,7 +135,9 @@ class _Epigraph:
         p0, p1, p2, p3 = (d[order].transpose(1, 0, 2) for order in range(4))
         rate = np.hypot(p1[..., 0], p1[..., 1])
         length = rate @ self.curve.weights
-        kappa = np.abs(curvature(p1, p2))  # Eq. 5
+        signed = curvature(p1, p2)  # Eq. 5
+        kappa = np.abs(signed)
+        straight = self.peaks[0] * self.lobe_sign * signed[:, self.lobe]
         dkappa = np.abs(curvature_derivative(p1, p2, p3))
         if self.derivative == "ds":
             dkappa = dkappa / rate
@@ -134,10 +155,12 @@ class _Epigraph:
             kappa=kappa[0, steepest[0]],
             dkappa=dkappa[0, steepest[1]],
             clearance=clearance,
+            straight=straight[0],
             d_length=(length[1:] - length[0]) / steps,
             d_kappa=slope(kappa, steepest[0]),
             d_dkappa=slope(dkappa, steepest[1]),
             d_clearance=np.einsum("sc,jsc->sj", self.normal, moved),
+            d_straight=((straight[1:] - straight[0]) / steps[:, None]).T,
         )
         return self._terms
 
@@ -146,17 +169,22 @@ class _Epigraph:
         n = z.size - 2
         terms = self.terms(z[:n])
         return np.concatenate(
-            [z[n] - terms.kappa, z[n + 1] - terms.dkappa, terms.clearance - self.margin]
+            [
+                z[n] - terms.kappa,
+                z[n + 1] - terms.dkappa,
+                terms.clearance - self.margin,
+                terms.straight,
+            ]
         )
 
     def jacobian_at(self, z: FloatArray) -> FloatArray:
         """The constraints' Jacobian at ``z``."""
         terms = self.terms(z[: z.size - 2], slopes=True)
-        rows = [terms.d_kappa.shape[0], terms.d_dkappa.shape[0], terms.d_clearance.shape[0]]
-        ends = np.zeros((sum(rows), 2))
+        rows = [terms.d_kappa.shape[0], terms.d_dkappa.shape[0]]
+        slopes = np.vstack([-terms.d_kappa, -terms.d_dkappa, terms.d_clearance, terms.d_straight])
+        ends = np.zeros((slopes.shape[0], 2))
         ends[: rows[0], 0] = 1.0
         ends[rows[0] : rows[0] + rows[1], 1] = 1.0
-        slopes = np.vstack([-terms.d_kappa, -terms.d_dkappa, terms.d_clearance])
         return np.hstack([slopes, ends])
 
     def _clearance(self, points: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -183,6 +211,36 @@ def _window_peaks(values: FloatArray) -> FloatArray:
     """The index of the largest of each ``WINDOW`` consecutive values."""
     windows = values.reshape(-1, WINDOW)
     return np.arange(windows.shape[0]) * WINDOW + np.argmax(windows, axis=1)
+
+
+def _end_lobes(
+    curve: SampledCurve, encoding: Encoding, positions: FloatArray
+) -> tuple[NDArray[np.int64], FloatArray]:
+    """The samples of the curve's first and last lobe (a stretch of one turning direction)
+    where it turns by less than ``END_LOBE_TURN`` and less than the lobe next to it, with the
+    sign of that neighbour: a wiggle off the start or the goal that Eq. 10 does not see."""
+    m = curve.samples
+    first, second = np.split(curve.matrix[m : 3 * m] @ encoding.control_points(positions), 2)
+    speed = np.hypot(first[:, 0], first[:, 1])
+    kappa = curvature(first, second)
+    turn = 0.5 * (kappa[1:] * speed[1:] + kappa[:-1] * speed[:-1]) * np.diff(curve.t)
+    sign = np.sign(kappa)
+    starts = np.flatnonzero(np.concatenate([[True], sign[1:] != sign[:-1]]))
+    if starts.size < 3:
+        return np.arange(0), np.zeros(0)
+    lobes = np.add.reduceat(np.append(turn, 0.0), starts)
+    picked: list[NDArray[np.int64]] = []
+    signs: list[FloatArray] = []
+    for lobe, neighbour, span in (
+        (0, 1, np.arange(starts[0], starts[1])),
+        (-1, -2, np.arange(starts[-1], m)),
+    ):
+        if abs(lobes[lobe]) < min(END_LOBE_TURN, abs(lobes[neighbour])):
+            picked.append(span)
+            signs.append(np.full(span.size, np.sign(lobes[neighbour])))
+    if not picked:
+        return np.arange(0), np.zeros(0)
+    return np.concatenate(picked), np.concatenate(signs)
 
 
 def _turns(curve: SampledCurve, encoding: Encoding, positions: FloatArray) -> int:
@@ -253,15 +311,68 @@ def lower_peaks(
         if not np.all(np.isfinite(proposal)):
             break
         # the step, or part of it where the whole one adds a turn (a lobe where the
-        # flattened curvature crosses zero) or raises the search's cost
+        # flattened curvature crosses zero) or raises the search's cost; one that takes a
+        # turn out may cost up to STRAIGHTEN_COST more
         trials = x + BACKTRACK[:, None] * (proposal - x)
         scores = cost(np.vstack([x, trials]))
-        kept = [
-            trial
-            for trial, score in zip(trials, scores[1:], strict=True)
-            if score < scores[0] and _turns(epigraph.curve, encoding, trial) <= turns
-        ]
-        if not kept:
+        kept = None
+        for trial, score in zip(trials, scores[1:], strict=True):
+            if score >= (1.0 + STRAIGHTEN_COST) * scores[0]:
+                continue
+            trial_turns = _turns(epigraph.curve, encoding, trial)
+            if trial_turns < turns or (trial_turns == turns and score < scores[0]):
+                kept, turns = trial, trial_turns
+                break
+        if kept is None:
             break
-        x = kept[0]
+        x = kept
     return x
+
+
+def polish_starts(result: OptimizeResult, spacing: float) -> FloatArray:
+    """Where to lower the peaks from: the swarm's best, then the best personal bests that lie
+    more than ``spacing`` from every start before them in some coordinate (another basin of
+    Eq. 10, which the swarm had not given up yet), ``PEAK_STARTS`` at most."""
+    starts = [result.x]
+    if result.personal_bests is not None and result.personal_best_costs is not None:
+        for index in np.argsort(result.personal_best_costs, kind="stable"):
+            if len(starts) == PEAK_STARTS:
+                break
+            candidate = result.personal_bests[index]
+            if all(np.max(np.abs(candidate - start)) > spacing for start in starts):
+                starts.append(candidate)
+    return np.array(starts)
+
+
+def lowered(
+    encoding: Encoding,
+    starts: FloatArray,
+    grid: GridMap,
+    weights: CostWeights,
+    margin: float,
+    derivative: str,
+    curvature_limit: float | None,
+    cost: Callable[[FloatArray], FloatArray],
+    iterations: int,
+) -> list[FloatArray]:
+    """Each of ``starts`` lowered (:func:`lower_peaks`), the curves that change their turning
+    direction least often first and, among them, those of the lowest ``cost``."""
+    curves = [
+        lower_peaks(
+            encoding,
+            start,
+            grid,
+            weights,
+            margin,
+            derivative,
+            curvature_limit,
+            cost,
+            iterations,
+        )
+        for start in starts
+    ]
+    curve = encoding.sampled(PEAK_SAMPLES)
+    turns = [_turns(curve, encoding, particle) for particle in curves]
+    scores = cost(np.array(curves))
+    order = sorted(range(len(curves)), key=lambda i: (turns[i], float(scores[i])))
+    return [curves[i] for i in order]

@@ -346,6 +346,7 @@ def _continue(
             initial,
             settings,
             grid,
+            settings.swarm_size,
             settings.replan_iterations,
             algorithm,
             rng,
@@ -422,9 +423,10 @@ def _attempt(
     """One optimiser run of ``method``: encoding, seeded swarm, search, exact verdict."""
     encoding = method.encoding(context, attempt, previous)
     initial = None
+    swarm_size = method.swarm_size(settings)
     if settings.initialization == "grid_path":
         initial = method.seeds(
-            encoding, context, rng, settings.swarm_size, settings.grid_fraction, settings.grid_noise
+            encoding, context, rng, swarm_size, method.grid_fraction(settings), settings.grid_noise
         )
     samples = settings.search_samples or method.search_samples(encoding, context)
     ratio = settings.weights.penalty_ratio * settings.penalty_growth**attempt
@@ -435,6 +437,7 @@ def _attempt(
         initial,
         settings,
         context.grid,
+        swarm_size,
         method.swarm_iterations(settings),
         method.algorithm(settings),
         rng,

@@ -14,7 +14,7 @@ from planner_core.geometry.curves import CurveProfile, Encoding
 from planner_core.maps.grid import GridMap
 from planner_core.optimize import IterationInfo, OptimizeResult, minimize
 from planner_core.planning.cost import CostWeights, PathCost
-from planner_core.planning.peaks import PEAK_ITERATIONS, lower_peaks
+from planner_core.planning.peaks import PEAK_ITERATIONS, lowered, polish_starts
 from planner_core.planning.refine import refine
 from planner_core.planning.settings import PlanSettings
 from planner_core.planning.verdict import Verdict, judge
@@ -111,6 +111,7 @@ def search(
     initial: FloatArray | None,
     settings: PlanSettings,
     grid: GridMap,
+    swarm_size: int,
     iterations: int,
     algorithm: str,
     rng: np.random.Generator,
@@ -118,7 +119,8 @@ def search(
     remaining: float | None,
     finish: Finish | None = None,
 ) -> Attempt:
-    """The swarm's search over ``encoding`` from ``initial``, the method's polish and
+    """The swarm's search (``swarm_size`` particles, ``iterations`` iterations) over
+    ``encoding`` from ``initial``, the method's polish and
     refinement of its best (kept when the exact verdict accepts it and :func:`keeps_shape`),
     and the exact verdict; the unpolished best replaces a polished one that collides or turns
     back, and the first initial particle is returned instead when only it is feasible (and
@@ -127,7 +129,7 @@ def search(
         objective,
         encoding.bounds,
         algorithm=algorithm,
-        swarm_size=settings.swarm_size,
+        swarm_size=swarm_size,
         iterations=iterations,
         seed=rng,
         options=settings.algorithm_options,
@@ -136,10 +138,13 @@ def search(
         initial_positions=initial,
     )
     polished = result.x if finish is None else finish.polish(encoding, result.x, objective)
+    candidates = [polished]
     if finish is not None and finish.lowers_peaks and settings.refine_iterations > 0:
-        polished = lower_peaks(
+        starts = polish_starts(result, grid.cell_size)
+        starts[0] = polished
+        candidates = lowered(
             encoding,
-            polished,
+            starts,
             grid,
             settings.weights,
             settings.clearance_for(grid),
@@ -148,7 +153,11 @@ def search(
             objective,
             PEAK_ITERATIONS,
         )
-    searched = judge(grid, encoding, polished, settings)
+    # the best lowered curve the exact check passes (the polish sees only samples)
+    for polished in candidates:
+        searched = judge(grid, encoding, polished, settings)
+        if searched.check.feasible and not searched.reversals:
+            break
     if (
         finish is not None
         and finish.refines

@@ -156,9 +156,17 @@ class CurveMethod(ABC):
         """An acceptable curve is the plan's."""
         return True
 
+    def swarm_size(self, settings: PlanSettings) -> int:
+        """The particles of each attempt's swarm."""
+        return settings.swarm_size
+
     def swarm_iterations(self, settings: PlanSettings) -> int:
         """The iterations of each attempt's swarm."""
         return settings.iterations
+
+    def grid_fraction(self, settings: PlanSettings) -> float:
+        """The share of each attempt's swarm seeded along the route."""
+        return settings.grid_fraction
 
     def algorithm(self, settings: PlanSettings) -> str:
         """The algorithm this method's attempts use."""

@@ -14,9 +14,11 @@ from planner_core.planning.methods.waypoint import WAYPOINT_SEARCH_SAMPLES, WayP
 from planner_core.planning.search import Attempt
 from planner_core.planning.settings import PlanningError, PlanSettings
 
-__all__ = ["PEAK_SWARM_SHARE", "BezierMethod"]
+__all__ = ["PEAK_ROUTE_SHARE", "PEAK_SWARM_SHARE", "PEAK_SWARM_WIDTH", "BezierMethod"]
 
-PEAK_SWARM_SHARE = 0.8
+PEAK_SWARM_WIDTH = 2
+PEAK_SWARM_SHARE = 0.4
+PEAK_ROUTE_SHARE = 0.2
 
 FloatArray = NDArray[np.float64]
 
@@ -49,14 +51,31 @@ class BezierMethod(WayPointMethod):
                 "control_point_count",
             )
 
+    def swarm_size(self, settings: PlanSettings) -> int:
+        """``PEAK_SWARM_WIDTH`` times ``swarm_size`` where Eq. 10's peaks are lowered after the
+        swarm (``refine_iterations > 0``; ``swarm_size`` in paper mode): the polish does the
+        fine-tuning, so the swarm's evaluations go to breadth, more basins, rather than to
+        its last iterations (:meth:`swarm_iterations`)."""
+        if settings.refine_iterations > 0:
+            return PEAK_SWARM_WIDTH * settings.swarm_size
+        return settings.swarm_size
+
     def swarm_iterations(self, settings: PlanSettings) -> int:
         """``PEAK_SWARM_SHARE`` of ``iterations`` where Eq. 10's peaks are lowered after the
-        swarm (``refine_iterations > 0``; all of them in paper mode): the swarm's last
-        iterations only fine-tune the peaks, which the SLSQP polish does better (paper map,
-        seeds 1..20: median J 457.9 and 643.1 after 100 iterations, 454.0 and 643.2 after 80)."""
+        swarm (all of them in paper mode): with the wider swarm, 80 % of the evaluations
+        of ``swarm_size`` particles for ``iterations``, the rest paying for the polish."""
         if settings.refine_iterations > 0:
             return max(1, round(PEAK_SWARM_SHARE * settings.iterations))
         return settings.iterations
+
+    def grid_fraction(self, settings: PlanSettings) -> float:
+        """``PEAK_ROUTE_SHARE`` of ``grid_fraction`` where Eq. 10's peaks are lowered after the
+        swarm (a tenth of the wider swarm by default): particles seeded at random find the
+        curves of lower J that the route's neighbourhood does not hold (``docs/design.md``,
+        "The peaks")."""
+        if settings.refine_iterations > 0:
+            return PEAK_ROUTE_SHARE * settings.grid_fraction
+        return settings.grid_fraction
 
     def search_size(self, settings: PlanSettings) -> int:
         return settings.search_samples or WAYPOINT_SEARCH_SAMPLES
