@@ -117,15 +117,14 @@ class _Epigraph:
         self.lobe, self.lobe_sign = _end_lobes(self.curve, self.encoding, x)
         self._at = None
 
-    def terms(self, x: FloatArray, slopes: bool = False) -> _Terms:
-        """The :class:`_Terms` of particle ``x``; with ``slopes`` their gradients too (forward
-        differences, all in one batch; without, the gradients are empty)."""
+    def terms(self, x: FloatArray) -> _Terms:
+        """The :class:`_Terms` of particle ``x`` with their gradients (forward differences,
+        all in one batch: SLSQP asks for the gradients at nearly every point it evaluates)."""
         cached = self._terms
-        fresh = cached is not None and self._at is not None and np.array_equal(x, self._at)
-        if fresh and cached is not None and (not slopes or cached.d_length.size):
+        if cached is not None and self._at is not None and np.array_equal(x, self._at):
             return cached
-        steps = STEP * np.maximum(self.grid.cell_size, np.abs(x)) if slopes else np.zeros(0)
-        particles = np.vstack([x, x + np.diag(steps)]) if slopes else x[None]
+        steps = STEP * np.maximum(self.grid.cell_size, np.abs(x))
+        particles = np.vstack([x, x + np.diag(steps)])
         points = self.encoding.control_points(particles)
         m = self.curve.samples
         count = len(points)
@@ -179,7 +178,7 @@ class _Epigraph:
 
     def jacobian_at(self, z: FloatArray) -> FloatArray:
         """The constraints' Jacobian at ``z``."""
-        terms = self.terms(z[: z.size - 2], slopes=True)
+        terms = self.terms(z[: z.size - 2])
         rows = [terms.d_kappa.shape[0], terms.d_dkappa.shape[0]]
         slopes = np.vstack([-terms.d_kappa, -terms.d_dkappa, terms.d_clearance, terms.d_straight])
         ends = np.zeros((slopes.shape[0], 2))
@@ -294,7 +293,7 @@ def lower_peaks(
             lambda w: weights.length * epigraph.terms(w[:n] * unit).length / unit + w[n] + w[n + 1],
             start / unit,
             jac=lambda w: np.concatenate(
-                [weights.length * epigraph.terms(w[:n] * unit, slopes=True).d_length, [1, 1]]
+                [weights.length * epigraph.terms(w[:n] * unit).d_length, [1, 1]]
             ),
             method="SLSQP",
             bounds=[(low / unit, None if high is None else high / unit) for low, high in bounds],
