@@ -68,8 +68,9 @@ def curvature(first: FloatArray, second: FloatArray) -> FloatArray:
     """Signed curvature (Eq. 5) from ``P'`` and ``P''`` arrays of shape ``(..., 2)``."""
     cross = first[..., 0] * second[..., 1] - first[..., 1] * second[..., 0]
     speed_sq = first[..., 0] ** 2 + first[..., 1] ** 2
+    # |P'|^3 by a square root, not a power: exact under a power-of-two change of unit
     with np.errstate(divide="ignore", invalid="ignore"):
-        return cross / speed_sq**1.5
+        return cross / (speed_sq * np.sqrt(speed_sq))
 
 
 def curvature_derivative(first: FloatArray, second: FloatArray, third: FloatArray) -> FloatArray:
@@ -86,7 +87,7 @@ def curvature_derivative(first: FloatArray, second: FloatArray, third: FloatArra
     cross13 = x1 * y3 - y1 * x3
     dot12 = x1 * x2 + y1 * y2
     with np.errstate(divide="ignore", invalid="ignore"):
-        return (cross13 * speed_sq - 3.0 * cross12 * dot12) / speed_sq**2.5
+        return (cross13 * speed_sq - 3.0 * cross12 * dot12) / (speed_sq**2 * np.sqrt(speed_sq))
 
 
 @dataclass(frozen=True)
