@@ -321,8 +321,9 @@ class OptimizerOptions(Strict):
         100,
         ge=1,
         le=1_000_000,
-        description="kmax of each attempt's swarm; the single Bezier curve's swarm runs 80 % of "
-        "it where Eq. 10's peaks are lowered after it (refine_iterations above 0)",
+        description="kmax of each attempt's swarm; the single Bezier curve's swarm runs 40 % of "
+        "it, with twice swarm_size, where Eq. 10's peaks are lowered after it "
+        "(refine_iterations above 0)",
     )
     replan_iterations: int = Field(
         20,

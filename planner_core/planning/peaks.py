@@ -31,7 +31,7 @@ from scipy.optimize import minimize
 
 from planner_core.geometry.bezier import curvature, curvature_derivative
 from planner_core.geometry.curves import Encoding, SampledCurve
-from planner_core.geometry.smoothness import sign_changes
+from planner_core.geometry.smoothness import SIGN_TURN, sign_changes
 from planner_core.maps.clearance import nearest_obstacles
 from planner_core.maps.grid import GridMap
 from planner_core.optimize import OptimizeResult
@@ -216,8 +216,9 @@ def _end_lobes(
     curve: SampledCurve, encoding: Encoding, positions: FloatArray
 ) -> tuple[NDArray[np.int64], FloatArray]:
     """The samples of the curve's first and last lobe (a stretch of one turning direction)
-    where it turns by less than ``END_LOBE_TURN`` and less than the lobe next to it, with the
-    sign of that neighbour: a wiggle off the start or the goal that Eq. 10 does not see."""
+    where it turns by enough to count (``SIGN_TURN``) but less than ``END_LOBE_TURN`` and
+    the lobe next to it, with the sign of that neighbour: a wiggle off the start or the goal
+    that Eq. 10 does not see."""
     m = curve.samples
     first, second = np.split(curve.matrix[m : 3 * m] @ encoding.control_points(positions), 2)
     speed = np.hypot(first[:, 0], first[:, 1])
@@ -234,7 +235,7 @@ def _end_lobes(
         (0, 1, np.arange(starts[0], starts[1])),
         (-1, -2, np.arange(starts[-1], m)),
     ):
-        if abs(lobes[lobe]) < min(END_LOBE_TURN, abs(lobes[neighbour])):
+        if SIGN_TURN <= abs(lobes[lobe]) < min(END_LOBE_TURN, abs(lobes[neighbour])):
             picked.append(span)
             signs.append(np.full(span.size, np.sign(lobes[neighbour])))
     if not picked:

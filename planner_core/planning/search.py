@@ -120,11 +120,12 @@ def search(
     finish: Finish | None = None,
 ) -> Attempt:
     """The swarm's search (``swarm_size`` particles, ``iterations`` iterations) over
-    ``encoding`` from ``initial``, the method's polish and
-    refinement of its best (kept when the exact verdict accepts it and :func:`keeps_shape`),
-    and the exact verdict; the unpolished best replaces a polished one that collides or turns
-    back, and the first initial particle is returned instead when only it is feasible (and
-    does not turn back)."""
+    ``encoding`` from ``initial``, the method's polish (the single curve's peaks lowered from
+    its best and another basin's, :func:`~planner_core.planning.peaks.lowered`, the first
+    the exact check passes) and refinement of its best (kept when the exact verdict accepts
+    it and :func:`keeps_shape`), and the exact verdict; the unpolished best replaces a
+    polished one that collides or turns back, and the first initial particle is returned
+    instead when only it is feasible (and does not turn back)."""
     result = minimize(
         objective,
         encoding.bounds,

@@ -45,8 +45,9 @@ class PlanSettings:
         control_point_count: n + 1 of the single Bezier curve's first attempt (paper: 7).
         waypoints: way points of the cubic-segments method.
         max_pieces: most quintic pieces of a composite curve.
-        swarm_size, iterations: S and kmax (paper: 50 and 100; the single Bezier curve runs 80 %
-            of kmax where its peaks are lowered after the swarm, see ``refine_iterations``).
+        swarm_size, iterations: S and kmax (paper: 50 and 100; the single Bezier curve runs 2S
+            particles for 40 % of kmax where its peaks are lowered after the swarm, see
+            ``refine_iterations``).
         algorithm: registry name; None means ``improved_pso`` (``mdpso`` for cubic segments).
         algorithm_options: overrides of the algorithm's default options.
         weights: Eq. 10 weights, the penalty ratio, the length scale (paper: 1, 10000, 1000,
@@ -67,7 +68,8 @@ class PlanSettings:
         route_margin: how far from obstacles the grid route keeps where it can; None means
             the robot radius, at least 2 cells.
         initialization: ``"grid_path"`` (part of the swarm along the route) or ``"random"``.
-        grid_fraction: share of the swarm seeded along the route.
+        grid_fraction: share of the swarm seeded along the route (a fifth of it for the
+            single Bezier curve's wider swarm where its peaks are lowered).
         grid_noise: standard deviation of the seeding noise, in cells (composite curve: in
             quarters of each control point's box).
         max_attempts: attempts in all (1 = no restarts).
@@ -94,8 +96,8 @@ class PlanSettings:
         refine_iterations: most steps of the deterministic refinement of each attempt's best
             curve (:mod:`planner_core.planning.refine`); 0 leaves the swarm's curve as it is,
             and also switches off the single Bezier curve's lowering of Eq. 10's peaks
-            (:mod:`planner_core.planning.peaks`), before which its swarm runs 80 % of
-            ``iterations``.
+            (:mod:`planner_core.planning.peaks`), before which its swarm runs twice
+            ``swarm_size`` for 40 % of ``iterations``.
         path_resolution: arc length between the result's poses (None: the map's cell size).
         frame_id: the frame the result's coordinates are in (the ROS output's header).
     """
