@@ -67,8 +67,8 @@ def test_plan_paper_cases(client: TestClient, start: tuple, goal: tuple) -> None
     cost = result["cost"]
     for key in ("total", "length", "max_curvature", "max_curvature_derivative", "penalty"):
         assert key in cost
-    # the single curve's swarm runs 80 % of the iterations (its peaks are lowered after it)
-    last = 80 if result["attempts"][-1]["method"] == "bezier" else 100
+    # the single curve's wider swarm runs 40 % of the iterations (its peaks lowered after it)
+    last = 40 if result["attempts"][-1]["method"] == "bezier" else 100
     assert job["progress"]["iteration"] == job["progress"]["iterations"] == last
     assert job["started_at"] <= job["finished_at"]
 

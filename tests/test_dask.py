@@ -83,7 +83,7 @@ def test_benchmark_cells_run_as_separate_tasks(client: TestClient) -> None:
 def test_progress_and_cancel_travel_through_the_scheduler(client: TestClient) -> None:
     location = client.post("/v1/plans", json=LONG).headers["location"]
     job = until_running(client, location)
-    assert job["progress"]["iterations"] == 40_000  # auto's single curve: 80 % of 50 000
+    assert job["progress"]["iterations"] == 20_000  # auto's single curve: 40 % of 50 000
     assert client.delete(location).status_code == 202
     assert finish(client, location)["status"] == "cancelled"
 

@@ -11,7 +11,7 @@ from planner_core.maps.clearance import point_clearances
 from planner_core.optimize import OptimizeResult
 from planner_core.planning import PlanSettings, plan
 from planner_core.planning.cost import PathCost
-from planner_core.planning.methods.bezier import PEAK_SWARM_SHARE
+from planner_core.planning.methods.bezier import MIN_WIDE_ITERATIONS, PEAK_SWARM_SHARE
 from planner_core.planning.peaks import (
     PEAK_ITERATIONS,
     PEAK_SAMPLES,
@@ -173,10 +173,15 @@ def test_the_polish_starts_from_the_best_and_the_best_particle_elsewhere() -> No
 
 def test_the_default_single_curve_runs_a_wider_shorter_swarm(paper_map: GridMap) -> None:
     """Where the peaks are lowered the single curve's swarm runs ``PEAK_SWARM_SHARE`` of the
-    iterations, and the same request and seed give the same curve."""
+    iterations (with twice the particles), twice that share where so few iterations would
+    be left that it is not widened, and the same request and seed give the same curve."""
     start, goal = CASES["I"]
-    settings = PlanSettings(method="bezier", seed=4, max_attempts=1, iterations=50)
-    first = plan(paper_map, start, goal, settings)
-    assert first.attempts[0].iterations == round(PEAK_SWARM_SHARE * 50)
-    again = plan(paper_map, start, goal, settings)
-    np.testing.assert_array_equal(first.control_points, again.control_points)
+    runs = {}
+    for iterations in (100, 50):
+        settings = PlanSettings(method="bezier", seed=4, max_attempts=1, iterations=iterations)
+        runs[iterations] = plan(paper_map, start, goal, settings)
+    assert round(PEAK_SWARM_SHARE * 50) < MIN_WIDE_ITERATIONS <= round(PEAK_SWARM_SHARE * 100)
+    assert runs[100].attempts[0].iterations == round(PEAK_SWARM_SHARE * 100)
+    assert runs[50].attempts[0].iterations == round(2 * PEAK_SWARM_SHARE * 50)
+    again = plan(paper_map, start, goal, PlanSettings(method="bezier", seed=4, max_attempts=1))
+    np.testing.assert_array_equal(runs[100].control_points, again.control_points)

@@ -323,7 +323,7 @@ class OptimizerOptions(Strict):
         le=1_000_000,
         description="kmax of each attempt's swarm; the single Bezier curve's swarm runs 40 % of "
         "it, with twice swarm_size, where Eq. 10's peaks are lowered after it "
-        "(refine_iterations above 0)",
+        "(refine_iterations above 0; 80 % with swarm_size where 40 % is under 30)",
     )
     replan_iterations: int = Field(
         20,

@@ -47,7 +47,7 @@ class PlanSettings:
         max_pieces: most quintic pieces of a composite curve.
         swarm_size, iterations: S and kmax (paper: 50 and 100; the single Bezier curve runs 2S
             particles for 40 % of kmax where its peaks are lowered after the swarm, see
-            ``refine_iterations``).
+            ``refine_iterations``, or S for 80 % where 40 % is under 30 iterations).
         algorithm: registry name; None means ``improved_pso`` (``mdpso`` for cubic segments).
         algorithm_options: overrides of the algorithm's default options.
         weights: Eq. 10 weights, the penalty ratio, the length scale (paper: 1, 10000, 1000,
@@ -69,7 +69,7 @@ class PlanSettings:
             the robot radius, at least 2 cells.
         initialization: ``"grid_path"`` (part of the swarm along the route) or ``"random"``.
         grid_fraction: share of the swarm seeded along the route (a fifth of it for the
-            single Bezier curve's wider swarm where its peaks are lowered).
+            single Bezier curve's wider swarm).
         grid_noise: standard deviation of the seeding noise, in cells (composite curve: in
             quarters of each control point's box).
         max_attempts: attempts in all (1 = no restarts).

@@ -14,11 +14,18 @@ from planner_core.planning.methods.waypoint import WAYPOINT_SEARCH_SAMPLES, WayP
 from planner_core.planning.search import Attempt
 from planner_core.planning.settings import PlanningError, PlanSettings
 
-__all__ = ["PEAK_ROUTE_SHARE", "PEAK_SWARM_SHARE", "PEAK_SWARM_WIDTH", "BezierMethod"]
+__all__ = [
+    "MIN_WIDE_ITERATIONS",
+    "PEAK_ROUTE_SHARE",
+    "PEAK_SWARM_SHARE",
+    "PEAK_SWARM_WIDTH",
+    "BezierMethod",
+]
 
 PEAK_SWARM_WIDTH = 2
 PEAK_SWARM_SHARE = 0.4
 PEAK_ROUTE_SHARE = 0.2
+MIN_WIDE_ITERATIONS = 30
 
 FloatArray = NDArray[np.float64]
 
@@ -52,30 +59,40 @@ class BezierMethod(WayPointMethod):
             )
 
     def swarm_size(self, settings: PlanSettings) -> int:
-        """``PEAK_SWARM_WIDTH`` times ``swarm_size`` where Eq. 10's peaks are lowered after the
-        swarm (``refine_iterations > 0``; ``swarm_size`` in paper mode): the polish does the
-        fine-tuning, so the swarm's evaluations go to breadth, more basins, rather than to
-        its last iterations (:meth:`swarm_iterations`)."""
-        if settings.refine_iterations > 0:
+        """``PEAK_SWARM_WIDTH`` times ``swarm_size`` where the swarm is widened
+        (:meth:`widened`), else ``swarm_size``."""
+        if self.widened(settings):
             return PEAK_SWARM_WIDTH * settings.swarm_size
         return settings.swarm_size
 
     def swarm_iterations(self, settings: PlanSettings) -> int:
-        """``PEAK_SWARM_SHARE`` of ``iterations`` where Eq. 10's peaks are lowered after the
-        swarm (all of them in paper mode): with the wider swarm, 80 % of the evaluations
-        of ``swarm_size`` particles for ``iterations``, the rest paying for the polish."""
-        if settings.refine_iterations > 0:
+        """``PEAK_SWARM_SHARE`` of ``iterations`` where the swarm is widened, twice that where
+        Eq. 10's peaks are lowered after a swarm too short to widen, all of them in paper mode:
+        80 % of the evaluations of ``swarm_size`` particles for ``iterations``, the rest
+        paying for the polish."""
+        if self.widened(settings):
             return max(1, round(PEAK_SWARM_SHARE * settings.iterations))
+        if settings.refine_iterations > 0:
+            return max(1, round(PEAK_SWARM_WIDTH * PEAK_SWARM_SHARE * settings.iterations))
         return settings.iterations
 
     def grid_fraction(self, settings: PlanSettings) -> float:
-        """``PEAK_ROUTE_SHARE`` of ``grid_fraction`` where Eq. 10's peaks are lowered after the
-        swarm (a tenth of the wider swarm by default): particles seeded at random find the
-        curves of lower J that the route's neighbourhood does not hold (``docs/design.md``,
-        "The peaks")."""
-        if settings.refine_iterations > 0:
+        """``PEAK_ROUTE_SHARE`` of ``grid_fraction`` where the swarm is widened (a tenth of the
+        wider swarm by default): particles seeded at random find the curves of lower J that
+        the route's neighbourhood does not hold (``docs/design.md``, "The peaks")."""
+        if self.widened(settings):
             return PEAK_ROUTE_SHARE * settings.grid_fraction
         return settings.grid_fraction
+
+    def widened(self, settings: PlanSettings) -> bool:
+        """Whether the swarm is widened: where Eq. 10's peaks are lowered after it
+        (``refine_iterations > 0``; not in paper mode) and it still runs at least
+        ``MIN_WIDE_ITERATIONS`` iterations. The polish does the fine-tuning, so the swarm's
+        evaluations go to breadth, more basins, rather than to its last iterations; a
+        shorter swarm barely converges (headings held, S = 30 and 40 iterations: 15 of 20
+        seeds feasible widened, 18 not)."""
+        wide = round(PEAK_SWARM_SHARE * settings.iterations)
+        return settings.refine_iterations > 0 and wide >= MIN_WIDE_ITERATIONS
 
     def search_size(self, settings: PlanSettings) -> int:
         return settings.search_samples or WAYPOINT_SEARCH_SAMPLES
