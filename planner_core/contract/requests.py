@@ -316,7 +316,14 @@ class OptimizerOptions(Strict):
     algorithm: AlgorithmName | None = Field(
         None, description="default improved_pso (mdpso for cubic segments)"
     )
-    swarm_size: int = Field(50, ge=2, le=10_000)
+    swarm_size: int = Field(
+        50,
+        ge=2,
+        le=10_000,
+        description="particles of each attempt's swarm; the single Bezier curve's swarm has "
+        "twice as many, for 40 % of iterations, where Eq. 10's peaks are lowered after it "
+        "(the same evaluations less a fifth, which the polish takes)",
+    )
     iterations: int = Field(
         100,
         ge=1,
