@@ -32,9 +32,10 @@ here the map's origin is subtracted first (its maps start at 0).
 Then the comparator of bench/local_smoothing.py applied to every truly feasible result of the
 refined composite, ``auto`` and the swarm-only composite: the median ratios ours / smoothed of
 max |kappa|, total variation, bending energy and length (smoothed curves with a cusp or that
-fail the check are counted apart, not compared). Finally the README's example (tb3_sandbox,
-start -1.6,-0.55, goal 1.6,0.55, radius 0.22, seed 1) for the refined composite and cubic
-segments.
+fail the check are counted apart, not compared; so are straight paths, max |kappa| below
+``STRAIGHT_KAPPA``, whose ratios are of rounding-level curvature). Finally the README's
+example (tb3_sandbox, start -1.6,-0.55, goal 1.6,0.55, radius 0.22, seed 1) for the refined
+composite and cubic segments.
 
 Run: python bench/smoothness.py [--pairs 8] [--made 2] [--json rows.json] [--figure out.png]
 """
@@ -81,6 +82,9 @@ VARIANTS: dict[str, dict[str, Any]] = {
     f"auto, limit {LIMIT}": {"curvature_limit": LIMIT},
 }
 COMPARED = ("composite, refined", "auto (default)", "composite, swarm only")
+# a path whose max |kappa| is below this (a 1 km turning radius) is straight: the comparator's
+# ratios of its rounding-level curvature are left out of the medians
+STRAIGHT_KAPPA = 1e-3
 FEASIBLE_KEYS = ("collision_free", "clearance_ok", "path_on_curve")
 README_CASE = ((-1.6, -0.55), (1.6, 0.55))
 
@@ -359,21 +363,25 @@ def report_nav2(rows: list[dict]) -> None:
 def report_comparator(rows: list[dict]) -> None:
     print("\nAgainst the comparator (bench/local_smoothing.py) of each variant's own curves")
     print(
-        "| variant | compared | cusp / check failed | median ratio max abs kappa | TV kappa "
+        "| variant | compared | straight, not in the ratios | cusp / check failed "
+        "| median ratio max abs kappa | TV kappa "
         "| bending | length | unneeded sign changes | more sign changes than smoothed "
         "| stronger barrier |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for variant in (v for v in COMPARED if any(r["variant"] == v for r in rows)):
         tried = [r for r in rows if r["variant"] == variant and "smoothed" in r]
-        chosen = [r for r in tried if r["smoothed"] == "ok"]
+        compared = [r for r in tried if r["smoothed"] == "ok"]
+        # a straight path's curvature is rounding (1e-14 to 1e-6 1/m): its ratios are noise
+        chosen = [r for r in compared if r["max_curvature"] >= STRAIGHT_KAPPA]
+        straight = len(compared) - len(chosen)
         cusps = sum(r["smoothed"] == "cusp" for r in tried)
         failed = sum(r["smoothed"] == "check failed" for r in tried)
         unneeded = sum(r["sign_changes"] > r["needed"] for r in tried)
         more = sum(r["sign_changes"] > r["smoothed_sign_changes"] for r in chosen)
         stronger = sum(r["barrier"] > 10.0 for r in chosen)
         print(
-            f"| {variant} | {len(chosen)}/{len(tried)} | {cusps} / {failed} "
+            f"| {variant} | {len(compared)}/{len(tried)} | {straight} | {cusps} / {failed} "
             f"| {median([r['ratio_kappa'] for r in chosen]):.3f} "
             f"| {median([r['ratio_variation'] for r in chosen]):.3f} "
             f"| {median([r['ratio_bending'] for r in chosen]):.3f} "
