@@ -70,7 +70,9 @@ MARGIN_CELLS = 0.5
 LOOKOUT_CELLS = 2.0
 BUCKET_CELLS = 8.0
 VARIATION = 0.5
-PEAK = 1.0
+# the soft peak: with 3 the comparator of bench/smoothness.py lowers the peak of the median
+# curved pair no further (max |kappa| ratio 0.989 over 26 curved pairs, 1.010 with P = 1)
+PEAK = 3.0
 GAUGE = 0.3
 FLOOR = 1e-3
 REACH = 0.3
