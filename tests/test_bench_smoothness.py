@@ -5,17 +5,19 @@ from __future__ import annotations
 
 import itertools
 import math
+import re
 import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from planner_core.maps import GridMap
 
 # the benches are scripts (``python bench/smoothness.py``) that import their siblings
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
 from local_smoothing import Smoothed, has_cusp, profile
-from smoothness import nav2_costmap, nav2_figures
+from smoothness import STRAIGHT_KAPPA, nav2_costmap, nav2_figures, report_comparator
 
 
 def _bernstein(points: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -74,3 +76,33 @@ def test_the_costmap_follows_nav2s_inflation_law() -> None:
     assert costmap[0, 4] == 254.0 and costmap[0, 8] == 253.0  # 0.20 m: inscribed
     assert math.isclose(costmap[0, 9], 252.0 * math.exp(-3.0 * (0.25 - 0.22)))
     assert costmap[0, 15] > 0.0 and costmap[0, 16] == 0.0  # beyond 0.55 m: not inflated
+
+
+def test_straight_paths_are_left_out_of_the_comparators_ratios(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """A straight path's max |kappa| is rounding: its ratio to the smoothed one's is noise and
+    does not enter the medians, but it is counted."""
+
+    def row(kappa: float, ratio: float) -> dict[str, object]:
+        return {
+            "variant": "auto (default)",
+            "smoothed": "ok",
+            "max_curvature": kappa,
+            "ratio_kappa": ratio,
+            "ratio_variation": ratio,
+            "ratio_bending": ratio,
+            "ratio_length": 1.0,
+            "sign_changes": 0,
+            "needed": 0,
+            "smoothed_sign_changes": 0,
+            "barrier": 10.0,
+        }
+
+    rows = [row(0.1, 0.9), row(0.2, 0.95), row(0.3, 1.2)]
+    rows += [row(1e-7 * STRAIGHT_KAPPA, 23.0), row(1e-9 * STRAIGHT_KAPPA, 40.0)]
+    report_comparator(rows)
+    line = next(x for x in capsys.readouterr().out.splitlines() if x.startswith("| auto"))
+    cells = [c.strip() for c in line.strip("|").split("|")]
+    assert cells[1:5] == ["5/5", "2", "0 / 0", "0.950"]
+    assert re.fullmatch(r"\d/3", cells[-2])
