@@ -163,12 +163,12 @@ def test_the_polish_starts_from_the_best_and_the_best_particle_elsewhere() -> No
         personal_bests=bests,
         personal_best_costs=np.array([1.0, 3.0, 1.5, 2.0]),
     )
-    np.testing.assert_array_equal(polish_starts(result, 1.0), [best, [-2.0, 5.0]])
-    np.testing.assert_array_equal(polish_starts(result, 10.0), [best])
+    np.testing.assert_array_equal(polish_starts(best, result, 1.0), [best, [-2.0, 5.0]])
+    np.testing.assert_array_equal(polish_starts(best, result, 10.0), [best])
     alone = OptimizeResult(
         x=best, fun=1.0, history=np.array([1.0]), nit=1, nfev=1, seed=None, algorithm="improved_pso"
     )
-    np.testing.assert_array_equal(polish_starts(alone, 1.0), [best])
+    np.testing.assert_array_equal(polish_starts(best, alone, 1.0), [best])
 
 
 def test_the_default_single_curve_runs_a_wider_shorter_swarm(paper_map: GridMap) -> None:

@@ -212,6 +212,16 @@ def _window_peaks(values: FloatArray) -> FloatArray:
     return np.arange(windows.shape[0]) * WINDOW + np.argmax(windows, axis=1)
 
 
+def _speed_and_curvature(
+    curve: SampledCurve, encoding: Encoding, positions: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """``|P'(t)|`` and the signed curvature (Eq. 5) of the particle's curve at ``curve``'s
+    samples."""
+    m = curve.samples
+    first, second = np.split(curve.matrix[m : 3 * m] @ encoding.control_points(positions), 2)
+    return np.hypot(first[:, 0], first[:, 1]), curvature(first, second)
+
+
 def _end_lobes(
     curve: SampledCurve, encoding: Encoding, positions: FloatArray
 ) -> tuple[NDArray[np.int64], FloatArray]:
@@ -220,9 +230,7 @@ def _end_lobes(
     the lobe next to it, with the sign of that neighbour: a wiggle off the start or the goal
     that Eq. 10 does not see."""
     m = curve.samples
-    first, second = np.split(curve.matrix[m : 3 * m] @ encoding.control_points(positions), 2)
-    speed = np.hypot(first[:, 0], first[:, 1])
-    kappa = curvature(first, second)
+    speed, kappa = _speed_and_curvature(curve, encoding, positions)
     turn = 0.5 * (kappa[1:] * speed[1:] + kappa[:-1] * speed[:-1]) * np.diff(curve.t)
     sign = np.sign(kappa)
     starts = np.flatnonzero(np.concatenate([[True], sign[1:] != sign[:-1]]))
@@ -245,10 +253,7 @@ def _end_lobes(
 
 def _turns(curve: SampledCurve, encoding: Encoding, positions: FloatArray) -> int:
     """How often the particle's curve changes its turning direction (at ``curve``'s samples)."""
-    m = curve.samples
-    first, second = np.split(curve.matrix[m : 3 * m] @ encoding.control_points(positions), 2)
-    speed = np.hypot(first[:, 0], first[:, 1])
-    kappa = curvature(first, second)
+    speed, kappa = _speed_and_curvature(curve, encoding, positions)
     s = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(curve.t))])
     return sign_changes(s, kappa)
 
@@ -329,18 +334,21 @@ def lower_peaks(
     return x
 
 
-def polish_starts(result: OptimizeResult, spacing: float) -> FloatArray:
-    """Where to lower the peaks from: the swarm's best, then the best personal bests that lie
-    more than ``spacing`` from every start before them in some coordinate (another basin of
-    Eq. 10, which the swarm had not given up yet), ``PEAK_STARTS`` at most."""
-    starts = [result.x]
-    if result.personal_bests is not None and result.personal_best_costs is not None:
-        for index in np.argsort(result.personal_best_costs, kind="stable"):
-            if len(starts) == PEAK_STARTS:
-                break
-            candidate = result.personal_bests[index]
-            if all(np.max(np.abs(candidate - start)) > spacing for start in starts):
-                starts.append(candidate)
+def polish_starts(first: FloatArray, result: OptimizeResult, spacing: float) -> FloatArray:
+    """Where to lower the peaks from: ``first`` (the swarm's best, polished), then the best
+    personal bests that lie more than ``spacing`` from every start before them in some
+    coordinate (another basin of Eq. 10, which the swarm had not given up yet),
+    ``PEAK_STARTS`` at most."""
+    starts = [first]
+    if result.personal_bests is None or result.personal_best_costs is None:
+        return np.array(starts)
+    candidates = result.personal_bests[np.argsort(result.personal_best_costs, kind="stable")]
+    # a candidate near a start stays near it as starts are added: each pass drops those
+    while len(starts) < PEAK_STARTS:
+        candidates = candidates[np.max(np.abs(candidates - starts[-1]), axis=1) > spacing]
+        if candidates.shape[0] == 0:
+            break
+        starts.append(candidates[0])
     return np.array(starts)
 
 

@@ -141,8 +141,7 @@ def search(
     polished = result.x if finish is None else finish.polish(encoding, result.x, objective)
     candidates = [polished]
     if finish is not None and finish.lowers_peaks and settings.refine_iterations > 0:
-        starts = polish_starts(result, grid.cell_size)
-        starts[0] = polished
+        starts = polish_starts(polished, result, grid.cell_size)
         candidates = lowered(
             encoding,
             starts,
