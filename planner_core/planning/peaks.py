@@ -145,7 +145,7 @@ class _Epigraph:
         clearance = np.sum(self.normal * p0[0, near], axis=1) + self.offset
         moved = (p0[1:, near] - p0[0, near]) / steps[:, None, None]  # dP_i / dx_j
 
-        def slope(values: FloatArray, pick: FloatArray) -> FloatArray:
+        def slope(values: FloatArray, pick: NDArray[np.intp]) -> FloatArray:
             return ((values[1:, pick] - values[0, pick]) / steps[:, None]).T
 
         self._at = x.copy()
@@ -206,7 +206,7 @@ class _Epigraph:
         return np.minimum(distance, self.reach), normal
 
 
-def _window_peaks(values: FloatArray) -> FloatArray:
+def _window_peaks(values: FloatArray) -> NDArray[np.intp]:
     """The index of the largest of each ``WINDOW`` consecutive values."""
     windows = values.reshape(-1, WINDOW)
     return np.arange(windows.shape[0]) * WINDOW + np.argmax(windows, axis=1)
