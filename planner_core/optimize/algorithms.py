@@ -9,6 +9,7 @@ range, default 0.2, None for no clamp) and ``bound_handling`` (``"clip"`` or ``"
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -103,6 +104,14 @@ def _add_scaled(
     np.add(out, term, out=out)
 
 
+def _exp(values: FloatArray) -> FloatArray:
+    """``exp`` of each repetition's value by the C library (``math.exp``): numpy's float64
+    ``exp`` has an AVX-512 kernel of its own whose last bit differs from the library's on some
+    arguments, so the swarm would follow the CPU (BENCHMARKS.md, "Same numbers on every
+    CPU")."""
+    return np.fromiter((math.exp(v) for v in values.tolist()), np.float64, values.size)
+
+
 def _per_repetition(values: NDArray[Any]) -> NDArray[Any]:
     return values[:, None, None]
 
@@ -176,7 +185,7 @@ class FractionalPSO(_Stateless):
         out = history[(k + 1) % 5]
         if self.adaptive:
             factor = evolutionary_factor(swarm.position, swarm.gbest_index, swarm.scratch)
-            sigmoid = 1.0 / (1.0 + np.exp(-factor))
+            sigmoid = 1.0 / (1.0 + _exp(-factor))
             alpha = options["alpha_start"] - sigmoid * (k / kmax)
             c1 = linear_schedule(options["c1_start"], options["c1_end"], k, kmax)
             c2 = linear_schedule(options["c2_start"], options["c2_end"], k, kmax)
@@ -311,7 +320,7 @@ class SwitchingDelayedPSO(_Delayed):
         table = np.asarray(options["state_coefficients"], dtype=np.float64)
         c1 = _per_repetition(table[state - 1, 0])
         c2 = _per_repetition(table[state - 1, 1])
-        w = _per_repetition(1.0 / (1.0 + 1.5 * np.exp(-2.6 * factor)))
+        w = _per_repetition(1.0 / (1.0 + 1.5 * _exp(-2.6 * factor)))
         pbest = gbest = None
         reps = np.flatnonzero(_DELAYS_PBEST[state])
         if reps.size:
