@@ -15,6 +15,7 @@ from planner_core.geometry.curves import BezierCurve, CompositeCurve, CurveProfi
 from planner_core.geometry.ends import EndCondition
 from planner_core.maps.grid import GridMap
 from planner_core.planning import PlanResult, PlanSettings, plan
+from planner_core.planning import refine as refine_module
 from planner_core.planning import search as search_module
 from planner_core.planning.refine import Refinement, SmoothnessEnergy
 from planner_core.planning.search import keeps_shape
@@ -219,3 +220,46 @@ def test_a_refined_curve_much_longer_or_with_a_spike_is_not_kept() -> None:
     assert keeps_shape(_profile(10.5, 1.5), swarm)  # a little longer, a little steeper
     assert not keeps_shape(_profile(11.5, 0.5), swarm)  # 15 % longer
     assert not keeps_shape(_profile(9.5, 3.0), swarm)  # a spike of three times the peak
+
+
+@pytest.mark.parametrize("factor", [1.0, 10.0])
+def test_the_soft_peak_weighs_as_much_on_a_long_gentle_curve_as_on_a_tight_one(
+    factor: float,
+) -> None:
+    """On the swarm's curve the soft peak is ``PEAK`` times the bending term, whatever the
+    curve's scale (with ``P l^3`` it was 100 times weaker on the curve ten times as big)."""
+    occupancy = np.zeros((int(40 * factor), int(70 * factor)))
+    grid = GridMap.from_occupancy(occupancy, 0.1)
+    polygon = POLYGON * factor
+    encoding = CompositeCurve.through(polygon, np.zeros((2 * (len(polygon) - 2), 2)))
+    energy = SmoothnessEnergy(encoding, grid, encoding.positions(polygon), RADIUS)
+    points = encoding.control_points(encoding.positions(polygon))
+    derivatives = energy.curvature_nodes.at(points)
+    rows = energy._residuals(np.concatenate([d.T for d in derivatives[1:]]))
+    bending, peak = float(rows[0] @ rows[0]), float(rows[2] @ rows[2])
+    assert peak == pytest.approx(refine_module.PEAK * bending, rel=1e-9)
+
+
+def test_the_refinement_does_not_stop_while_the_smoothness_still_falls() -> None:
+    """On a long curve the gauge's floor ``G (L / L_0)^2`` is most of ``E`` once the
+    smoothness terms have fallen: measured against the whole ``E`` the refinement stopped
+    with the smoothness terms still falling by some per cent a step."""
+    polygon = POLYGON * 10.0 + np.array([[0.0, 0.0], *([[0.0, 0.3]] * 7), [0.0, 0.0]])
+    grid = GridMap.from_occupancy(np.zeros((400, 700)), 0.1)
+    encoding = CompositeCurve.through(polygon, np.zeros((2 * (len(polygon) - 2), 2)))
+    positions = encoding.positions(polygon)
+
+    def smoothness(result: Refinement) -> float:
+        energy = SmoothnessEnergy(encoding, grid, positions, RADIUS)
+        total, _, _ = energy.evaluate(result.positions)
+        return total - energy.gauge_share
+
+    default = refine_module.refine(encoding, positions, grid, RADIUS, iterations=1000)
+    assert default.iterations < 1000  # it stops by the tolerance
+    tight = refine_module.TOLERANCE
+    try:
+        refine_module.TOLERANCE = 1e-9
+        converged = refine_module.refine(encoding, positions, grid, RADIUS, iterations=1000)
+    finally:
+        refine_module.TOLERANCE = tight
+    assert smoothness(default) <= 1.05 * smoothness(converged)

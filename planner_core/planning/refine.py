@@ -5,12 +5,14 @@ keeps noise wherever it costs nothing; a stochastic search is good at choosing t
 poor at its last millimetres. :func:`refine` takes the swarm's best particle and minimises,
 over the same particle (so the end headings and curvatures stay held by construction),
 
-    ``E = [l int kappa^2 ds + V l^3 int (dkappa/ds)^2 ds + P l^3 int kappa^4 ds
+    ``E = [l int kappa^2 ds + V l^3 int (dkappa/ds)^2 ds + (P l / kappa_0^2) int kappa^4 ds
            + (B / l) int ((m - d) / m)_+^2 ds + K l int (|kappa| - k)_+^2 ds] / S_0
          + G int |P'|^2 dt / L_0^2``
 
 with ``l`` the robot's scale (the route margin: the robot radius, at least two cells), ``L_0``
-the swarm curve's length, ``S_0`` the first three terms on the swarm's curve (at least
+the swarm curve's length, ``kappa_0^2 = int kappa^4 ds / int kappa^2 ds`` on the swarm's curve
+(where it bends most, so the soft peak weighs as much on a long gentle path as on a tight one;
+``1 / l`` for a straight curve), ``S_0`` the first three terms on the swarm's curve (at least
 ``FLOOR``: so long and short paths are weighed alike), ``d`` the robot disc's exact clearance
 on the map as given (:class:`~planner_core.maps.clearance.NearbyObstacles`), ``m`` a margin
 of ``MARGIN_CELLS`` cells and ``k`` the curvature limit (``docs/design.md``, "The
@@ -34,7 +36,9 @@ again, a trial's measure serving the step that takes it.
 
 The step: Levenberg-Marquardt's, cut back (:meth:`SmoothnessEnergy.safe_step`), then the first
 of ``STEP_FRACTIONS`` of it that lowers ``E``; the cut-back bends the step, so a fraction the
-Gauss-Newton model says cannot lower ``E`` is not tried.
+Gauss-Newton model says cannot lower ``E`` is not tried. It stops when the model's decrease is
+below ``TOLERANCE`` of ``E`` less the gauge's share (which does not fall below ``G (L / L_0)^2``
+whatever the shape).
 
 The result is a proposal: the planner's exact verdict decides (a refined curve that collides,
 turns back or breaks the curvature limit is not returned).
@@ -70,8 +74,10 @@ MARGIN_CELLS = 0.5
 LOOKOUT_CELLS = 2.0
 BUCKET_CELLS = 8.0
 VARIATION = 0.5
-# the soft peak: with 3 the comparator of bench/smoothness.py lowers the peak of the median
-# curved pair no further (max |kappa| ratio 0.989 over 26 curved pairs, 1.010 with P = 1)
+# the soft peak, against the swarm curve's own curvature (kappa_0): as P l^3 it was too weak
+# to act on the long gentle paths of 2000 x 2000 maps, where the comparator of
+# bench/smoothness.py then lowered the median pair's peak 13-40 % (BENCHMARKS.md, "The soft
+# peak made scale-free"); P = 1 and 2 left it 0.995 and 0.983 of ours over 80 pairs, 3 0.974
 PEAK = 3.0
 GAUGE = 0.3
 FLOOR = 1e-3
@@ -297,19 +303,28 @@ class SmoothnessEnergy:
         # smoothness (at least FLOOR), so every path, long or short, is scaled alike
         self.norm = 1.0
         components = np.concatenate([d.T for d in self.curvature_nodes.at(points)[1:]])
+        self.peak_factor = PEAK * scale**3
+        speed = np.hypot(components[0], components[1])
+        kappa = (components[0] * components[3] - components[1] * components[2]) / speed**3
+        ds = self.curvature_nodes.weights * speed
+        squares, fourths = float(ds @ kappa**2), float(ds @ kappa**4)
+        if fourths > 0.0:
+            self.peak_factor = PEAK * scale * squares / fourths  # P l / kappa_0^2
         start = self._residuals(components)[:3]
         self.norm = 1.0 / max(float(np.sum(start * start)), FLOOR)
         # the bending, variation, peak and limit residuals' factors at every curvature node
         root = np.sqrt(self.norm * self.curvature_nodes.weights)
         self.roots = [
             math.sqrt(factor * scale**power) * root
-            for factor, power in ((1.0, 1), (VARIATION, 3), (PEAK, 3), (LIMIT, 1))
+            for factor, power in ((1.0, 1), (VARIATION, 3), (LIMIT, 1))
         ]
+        self.roots.insert(2, math.sqrt(self.peak_factor) * root)
         # sqrt(B ds / l) at every clearance node
         self.barrier_root = np.sqrt(self.norm * BARRIER / self.scale * self.clearance_nodes.weights)
         self.layout = _Layout(encoding, positions, 1e-6 * self.margin)
         # the last trial's particle, control points, derivatives, residuals and measure
         self.trial: tuple[FloatArray, FloatArray, FloatArray, FloatArray, _Measured] | None = None
+        self.gauge_share = 0.0  # the gauge terms' part of the last evaluate's E
         # the gauge's residuals are linear in the control points: their J^T J is constant
         nodes = self.curvature_nodes
         gauge = math.sqrt(GAUGE) / self.length * np.sqrt(nodes.weights)
@@ -356,6 +371,7 @@ class SmoothnessEnergy:
         self.layout.update(positions)
         self.points = points
         energy = float(np.sum(values * values) + barrier @ barrier)
+        self.gauge_share = float(np.sum(values[3:5] * values[3:5]))
         return energy, self.layout.reduce(normal), self.layout.pull(gradient)
 
     def energy(self, positions: FloatArray) -> float:
@@ -459,7 +475,7 @@ class SmoothnessEnergy:
         rows = [
             math.sqrt(scale) * root_ds * kappa,
             math.sqrt(VARIATION * scale**3) * root_ds * kappa_ds,
-            math.sqrt(PEAK * scale**3) * root_ds * kappa * kappa,
+            math.sqrt(self.peak_factor) * root_ds * kappa * kappa,
             gauge * x1,
             gauge * y1,
         ]
@@ -537,7 +553,12 @@ def refine(
         damped = normal + np.diag(damping * np.maximum(diagonal, floor))
         step = -_solve(damped, gradient)
         # the Gauss-Newton model's decrease of E / 2 for the full step: converged when small
-        if -(gradient @ step + 0.5 * step @ normal @ step) <= TOLERANCE * best:
+        # against E less the gauge's share (on long paths the gauge's floor G (L / L_0)^2
+        # came to be most of E, and measured against the whole the refinement stopped while
+        # the smoothness terms still fell 2 % a step)
+        if -(gradient @ step + 0.5 * step @ normal @ step) <= TOLERANCE * (
+            best - energy.gauge_share
+        ):
             break
         safe = energy.safe_step(step)
         # the cut-back bends the step: a fraction of it the model says cannot lower E is
