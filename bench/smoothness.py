@@ -33,7 +33,9 @@ Then the comparator of bench/local_smoothing.py applied to every truly feasible 
 refined composite, ``auto`` and the swarm-only composite: the median ratios ours / smoothed of
 max |kappa|, total variation, bending energy and length (smoothed curves with a cusp or that
 fail the check are counted apart, not compared; so are straight paths, max |kappa| below
-``STRAIGHT_KAPPA``, whose ratios are of rounding-level curvature). Finally the README's
+``STRAIGHT_KAPPA``, whose ratios are of rounding-level curvature), and the share of resampled
+sets of the pairs (bootstrap, seeded) in which both median ratios stay <= 1, how robust the
+medians are to the draw. Finally the README's
 example (tb3_sandbox, start -1.6,-0.55, goal 1.6,0.55, radius 0.22, seed 1) for the refined
 composite and cubic segments.
 
@@ -84,6 +86,7 @@ VARIANTS: dict[str, dict[str, Any]] = {
 COMPARED = ("composite, refined", "auto (default)", "composite, swarm only")
 # a path whose max |kappa| is below this (a 1 km turning radius) is straight: the comparator's
 # ratios of its rounding-level curvature are left out of the medians
+BOOTSTRAP_DRAWS = 2000
 STRAIGHT_KAPPA = 1e-3
 FEASIBLE_KEYS = ("collision_free", "clearance_ok", "path_on_curve")
 README_CASE = ((-1.6, -0.55), (1.6, 0.55))
@@ -366,9 +369,9 @@ def report_comparator(rows: list[dict]) -> None:
         "| variant | compared | straight, not in the ratios | cusp / check failed "
         "| median ratio max abs kappa | TV kappa "
         "| bending | length | unneeded sign changes | more sign changes than smoothed "
-        "| stronger barrier |"
+        "| stronger barrier | draws both medians <= 1 |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for variant in (v for v in COMPARED if any(r["variant"] == v for r in rows)):
         tried = [r for r in rows if r["variant"] == variant and "smoothed" in r]
         compared = [r for r in tried if r["smoothed"] == "ok"]
@@ -386,8 +389,28 @@ def report_comparator(rows: list[dict]) -> None:
             f"| {median([r['ratio_variation'] for r in chosen]):.3f} "
             f"| {median([r['ratio_bending'] for r in chosen]):.3f} "
             f"| {median([r['ratio_length'] for r in chosen]):.4f} "
-            f"| {unneeded}/{len(tried)} | {more}/{len(chosen)} | {stronger} |"
+            f"| {unneeded}/{len(tried)} | {more}/{len(chosen)} | {stronger} "
+            f"| {passing_share(tried):.0%} |"
         )
+
+
+def passing_share(tried: list[dict], draws: int = BOOTSTRAP_DRAWS) -> float:
+    """The share of ``draws`` resampled sets of the pairs (with replacement, seeded) in which
+    the median max |kappa| and TV ratios over the compared curved pairs are both <= 1: how
+    far the medians above are from the bound on another draw of as many pairs (40 pairs read
+    0.975 where 80 read 1.053, BENCHMARKS.md)."""
+    rng = np.random.default_rng(0)
+    ok = np.array(
+        [r["smoothed"] == "ok" and r["max_curvature"] >= STRAIGHT_KAPPA for r in tried], bool
+    )
+    kappa = np.array([r.get("ratio_kappa", math.nan) for r in tried], float)
+    variation = np.array([r.get("ratio_variation", math.nan) for r in tried], float)
+    passed = 0
+    for pick in rng.integers(0, len(tried), (draws, len(tried))):
+        chosen = pick[ok[pick]]
+        if chosen.size and max(np.median(kappa[chosen]), np.median(variation[chosen])) <= 1.0:
+            passed += 1
+    return passed / draws
 
 
 def readme_example() -> None:

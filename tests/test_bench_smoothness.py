@@ -17,7 +17,13 @@ from planner_core.maps import GridMap
 # the benches are scripts (``python bench/smoothness.py``) that import their siblings
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
 from local_smoothing import Smoothed, has_cusp, profile
-from smoothness import STRAIGHT_KAPPA, nav2_costmap, nav2_figures, report_comparator
+from smoothness import (
+    STRAIGHT_KAPPA,
+    nav2_costmap,
+    nav2_figures,
+    passing_share,
+    report_comparator,
+)
 
 
 def _bernstein(points: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -105,4 +111,23 @@ def test_straight_paths_are_left_out_of_the_comparators_ratios(
     line = next(x for x in capsys.readouterr().out.splitlines() if x.startswith("| auto"))
     cells = [c.strip() for c in line.strip("|").split("|")]
     assert cells[1:5] == ["5/5", "2", "0 / 0", "0.950"]
-    assert re.fullmatch(r"\d/3", cells[-2])
+    assert re.fullmatch(r"\d/3", cells[-3])
+    assert re.fullmatch(r"\d+%", cells[-1])
+
+
+def test_the_share_of_resampled_draws_passing_follows_the_ratios() -> None:
+    """All ratios below 1 pass on every resampled draw, all above on none; a set whose
+    median sits on the bound passes on some (straight and unchecked pairs never count)."""
+
+    def row(ratio: float, smoothed: str = "ok", kappa: float = 0.1) -> dict[str, object]:
+        return {
+            "smoothed": smoothed,
+            "max_curvature": kappa,
+            "ratio_kappa": ratio,
+            "ratio_variation": ratio,
+        }
+
+    assert passing_share([row(0.9)] * 9 + [row(5.0, "cusp")]) == 1.0
+    assert passing_share([row(1.1)] * 9 + [row(0.5, kappa=1e-9)]) == 0.0
+    share = passing_share([row(0.9), row(0.95), row(1.05), row(1.1), row(1.0)])
+    assert 0.2 < share < 0.8
