@@ -87,7 +87,7 @@ GAUGE = 0.3
 FLOOR = 1e-3
 REACH = 0.3
 # soft: the steps' cut-back keeps the curve off the obstacles, the barrier only says how
-MAX_ITERATIONS = 20  # as PlanSettings.refine_iterations
+# close it may settle (B = 1 held curves away from room the comparator of bench/smoothness.py
 # then used: its max |kappa| 1.006 of ours on 40 pairs, 1.000 with 0.3)
 BARRIER = 0.3
 LIMIT = 1.0e3
