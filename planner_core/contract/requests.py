@@ -344,7 +344,7 @@ class OptimizerOptions(Strict):
         le=100_000,
         description="most steps of the deterministic refinement of each attempt's best curve "
         "after the swarm (smoothness, with a clearance barrier; a refined curve is returned "
-        "only when exactly feasible); default 20, 0 (off) with search.paper_method, which also "
+        "only when exactly feasible); default 30, 0 (off) with search.paper_method, which also "
         "turns off the single Bezier curve's lowering of Eq. 10's peaks after its swarm",
     )
     seed: int | None = Field(None, ge=0, le=2**63 - 1, description="echoed in the result")

@@ -91,7 +91,7 @@ REACH = 0.3
 # then used: its max |kappa| 1.006 of ours on 40 pairs, 1.000 with 0.3)
 BARRIER = 0.3
 LIMIT = 1.0e3
-MAX_ITERATIONS = 20  # as PlanSettings.refine_iterations
+MAX_ITERATIONS = 30  # as PlanSettings.refine_iterations
 TOLERANCE = 1e-3
 STEP_FRACTIONS = (1.0, 0.5, 0.25)
 

@@ -137,7 +137,7 @@ class PlanSettings:
     goal_curvature: float | None = None
     warm_start: Curve | None = None
     replan_iterations: int = 20
-    refine_iterations: int = 20
+    refine_iterations: int = 30
     path_resolution: float | None = None
     frame_id: str = "map"
 
