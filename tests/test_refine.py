@@ -240,7 +240,9 @@ def test_the_soft_peak_weighs_as_much_on_a_long_gentle_curve_as_on_a_tight_one(
     assert peak == pytest.approx(refine_module.PEAK * bending, rel=1e-9)
 
 
-def test_the_refinement_does_not_stop_while_the_smoothness_still_falls() -> None:
+def test_the_refinement_does_not_stop_while_the_smoothness_still_falls(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
     """On a long curve the gauge's floor ``G (L / L_0)^2`` is most of ``E`` once the
     smoothness terms have fallen: measured against the whole ``E`` the refinement stopped
     with the smoothness terms still falling by some per cent a step."""
@@ -256,10 +258,6 @@ def test_the_refinement_does_not_stop_while_the_smoothness_still_falls() -> None
 
     default = refine_module.refine(encoding, positions, grid, RADIUS, iterations=1000)
     assert default.iterations < 1000  # it stops by the tolerance
-    tight = refine_module.TOLERANCE
-    try:
-        refine_module.TOLERANCE = 1e-9
-        converged = refine_module.refine(encoding, positions, grid, RADIUS, iterations=1000)
-    finally:
-        refine_module.TOLERANCE = tight
+    monkeypatch.setattr(refine_module, "TOLERANCE", 1e-9)
+    converged = refine_module.refine(encoding, positions, grid, RADIUS, iterations=1000)
     assert smoothness(default) <= 1.05 * smoothness(converged)

@@ -54,6 +54,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
+from planner_core.geometry.bezier import curvature
 from planner_core.geometry.curves import Encoding
 from planner_core.maps.clearance import NearbyObstacles
 from planner_core.maps.grid import GridMap
@@ -133,7 +134,8 @@ class SmoothnessEnergy:
         t, weights = gauss_nodes(encoding.breaks, nodes)
         self.curvature_nodes = CurveNodes(encoding, t, weights, 4, group=nodes)
         points = encoding.control_points(positions)
-        speed = np.hypot(*self.curvature_nodes.at(points)[1].T)
+        derivatives = self.curvature_nodes.at(points)
+        speed = np.hypot(*derivatives[1].T)
         self.length = max(float(self.curvature_nodes.weights @ speed), grid.cell_size)
         spacing = min(CLEARANCE_SPACING_CELLS * grid.cell_size, CLEARANCE_SPACING_SCALE * scale)
         t, weights = even_nodes(encoding.breaks, math.ceil(self.length / spacing) + 1)
@@ -147,15 +149,12 @@ class SmoothnessEnergy:
         # the smoothness terms and the barriers are measured against the swarm curve's own
         # smoothness (at least FLOOR), so every path, long or short, is scaled alike
         self.norm = 1.0
-        components = np.concatenate([d.T for d in self.curvature_nodes.at(points)[1:]])
-        self.peak_factor = PEAK * scale**3
-        speed = np.hypot(components[0], components[1])
-        kappa = (components[0] * components[3] - components[1] * components[2]) / speed**3
+        kappa = curvature(derivatives[1], derivatives[2])
         ds = self.curvature_nodes.weights * speed
         squares, fourths = float(ds @ kappa**2), float(ds @ kappa**4)
-        if fourths > 0.0:
-            self.peak_factor = PEAK * scale * squares / fourths  # P l / kappa_0^2
-        start = self._residuals(components)[:3]
+        # P l / kappa_0^2, with kappa_0^2 = 1 / l^2 for a straight curve
+        self.peak_factor = PEAK * scale * (squares / fourths if fourths > 0.0 else scale**2)
+        start = self._residuals(np.concatenate([d.T for d in derivatives[1:]]))[:3]
         self.norm = 1.0 / max(float(np.sum(start * start)), FLOOR)
         # the bending, variation, peak and limit residuals' factors at every curvature node
         root = np.sqrt(self.norm * self.curvature_nodes.weights)
