@@ -17,6 +17,7 @@ from planner_core.maps.grid import GridMap
 from planner_core.planning import PlanResult, PlanSettings, plan
 from planner_core.planning import refine as refine_module
 from planner_core.planning import search as search_module
+from planner_core.planning.methods.composite import REFINED_SWARM_SHARE
 from planner_core.planning.refine import Refinement, SmoothnessEnergy
 from planner_core.planning.search import keeps_shape
 
@@ -144,7 +145,10 @@ def winding() -> GridMap:
 
 @pytest.fixture(scope="module")
 def unrefined(winding: GridMap) -> PlanResult:
-    return plan(winding, START, GOAL, replace(SETTINGS, refine_iterations=0))
+    """The refined plan's swarm alone: without the refinement the composite swarm runs all
+    the iterations, so it is given the share it runs before one."""
+    iterations = round(REFINED_SWARM_SHARE * SETTINGS.iterations)
+    return plan(winding, START, GOAL, replace(SETTINGS, refine_iterations=0, iterations=iterations))
 
 
 @pytest.fixture(scope="module")
@@ -183,6 +187,15 @@ def test_a_refined_curve_the_verdict_rejects_is_not_returned(
     assert result.feasible and result.status == "succeeded"
     np.testing.assert_array_equal(result.control_points, unrefined.control_points)
     assert result.cost == unrefined.cost
+
+
+def test_the_composite_swarm_runs_a_share_of_the_iterations_where_the_refinement_follows(
+    winding: GridMap, refined: PlanResult
+) -> None:
+    assert refined.method == "composite"
+    assert refined.attempts[0].iterations == round(REFINED_SWARM_SHARE * SETTINGS.iterations) == 42
+    settings = replace(SETTINGS, refine_iterations=0, iterations=8)
+    assert plan(winding, START, GOAL, settings).attempts[0].iterations == 8
 
 
 def test_the_same_request_and_seed_give_the_same_refined_curve(

@@ -330,7 +330,8 @@ class OptimizerOptions(Strict):
         le=1_000_000,
         description="kmax of each attempt's swarm; the single Bezier curve's swarm runs 40 % of "
         "it, with twice swarm_size, where Eq. 10's peaks are lowered after it "
-        "(refine_iterations above 0; 80 % with swarm_size where 40 % is under 30)",
+        "(refine_iterations above 0; 80 % with swarm_size where 40 % is under 30); the "
+        "composite curve's 70 % of it where the refinement follows (refine_iterations above 0)",
     )
     replan_iterations: int = Field(
         20,

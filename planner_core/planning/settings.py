@@ -47,7 +47,8 @@ class PlanSettings:
         max_pieces: most quintic pieces of a composite curve.
         swarm_size, iterations: S and kmax (paper: 50 and 100; the single Bezier curve runs 2S
             particles for 40 % of kmax where its peaks are lowered after the swarm, see
-            ``refine_iterations``, or S for 80 % where 40 % is under 30 iterations).
+            ``refine_iterations``, or S for 80 % where 40 % is under 30 iterations; the
+            composite curve 70 % of kmax where it is refined after the swarm).
         algorithm: registry name; None means ``improved_pso`` (``mdpso`` for cubic segments).
         algorithm_options: overrides of the algorithm's default options.
         weights: Eq. 10 weights, the penalty ratio, the length scale (paper: 1, 10000, 1000,

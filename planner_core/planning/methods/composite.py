@@ -43,6 +43,13 @@ FIT_SAMPLES = 16
 POLISH_ROUNDS = 3
 BENDING = 40.0
 CURVATURE_VARIATION = 1.6e6
+# the swarm chooses the shape, the refinement its last millimetres: on the 2000 x 2000 Nav2
+# maps the swarm's J at its 70th iteration of 100 was within 0.06 % of its last (median of
+# 14 plans), and 70 % of ``iterations`` before the refinement gave the plan in 0.86x the time
+# with the comparator of bench/smoothness.py still finding nothing to take out (0.965 max
+# |kappa|, 0.919 TV on 80 pairs); 50 % was faster (0.76x) but those medians stayed <= 1 on
+# only 81 % of resampled draws (BENCHMARKS.md, "The composite swarm shortened")
+REFINED_SWARM_SHARE = 0.7
 
 
 class CompositeMethod(CurveMethod):
@@ -57,6 +64,13 @@ class CompositeMethod(CurveMethod):
     # paper_fig3, and replan repairs then failed).
     default_bending = BENDING
     default_curvature_variation = CURVATURE_VARIATION
+
+    def swarm_iterations(self, settings: PlanSettings) -> int:
+        """``REFINED_SWARM_SHARE`` of ``iterations`` where the refinement follows the swarm
+        (``refine_iterations`` > 0), all of them otherwise."""
+        if settings.refine_iterations > 0:
+            return max(1, round(REFINED_SWARM_SHARE * settings.iterations))
+        return settings.iterations
 
     def search_size(self, settings: PlanSettings) -> int:
         """The most samples a composite curve's cost takes (the curve follows the route)."""
