@@ -3,12 +3,12 @@
 Maps: Nav2's map_server maps shipped as built-in maps (``planner_core/maps/data``: tb3_sandbox
 384 x 384, the planner benchmark fields 100by100_10 and 100by100_15, 2000 x 2000, all 0.05 m
 cells), with ``--synthetic N`` N maps of each family of ``synthetic_maps.py`` (corridors,
-rooms, blobs, mazes; 0.05 m cells), and random 16 x 16 maps with 20 % of their cells blocked
-in the paper's units (10-unit cells). Start/goal pairs are drawn as Nav2's planner benchmark
-draws them (its ``metrics.py``): ``random.seed(33)``, a random cell at least 100 cells (10
-on the synthetic maps) from the border whose costmap cost is below 210, a second one the same
-way more than 3 m from the first, kept when both lie in one connected region of the map
-inflated by the robot radius. The costmap cost is Nav2's inflation law,
+rooms, blobs, mazes, warehouses; 0.05 m cells), and random 16 x 16 maps with 20 % of their
+cells blocked in the paper's units (10-unit cells). Start/goal pairs are drawn as Nav2's
+planner benchmark draws them (its ``metrics.py``): ``random.seed(33)``, a random cell at
+least 100 cells (10 on the synthetic maps) from the border whose costmap cost is below 210, a
+second one the same way more than 3 m from the first, kept when both lie in one connected
+region of the map inflated by the robot radius. The costmap cost is Nav2's inflation law,
 ``252 exp(-3 (d - r))`` at distance ``d`` beyond the robot radius ``r``
 (cost_scaling_factor 3.0, Nav2's default), so cost < 210 means ``d > r + 0.061 m``.
 

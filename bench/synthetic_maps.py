@@ -8,7 +8,9 @@ and written as map_server files (trinary PGM + YAML) so the independent checker 
   makes a route take when the corridor lies inside the band);
 * ``rooms``: an office floor, a grid of rooms with one door each side of random width;
 * ``blobs``: round and square obstacles 0.5-3 m across covering 8-20 % of the map;
-* ``maze``: a random spanning-tree maze with corridors 0.8-1.4 m wide.
+* ``maze``: a random spanning-tree maze with corridors 0.8-1.4 m wide;
+* ``warehouse``: rows of racks with aisles 1.2-3 m wide, cross aisles, pillars and pallets,
+  80-150 m by 50-100 m (thousands of cells a side, routes of 40-130 m).
 
 Run: python bench/synthetic_maps.py OUT_DIR [--count 3]   (writes the maps and lists them)
 """
@@ -135,11 +137,39 @@ def maze(rng: np.random.Generator) -> Blocked:
     return blocked
 
 
+def warehouse(rng: np.random.Generator) -> Blocked:
+    """Rack rows 0.8-1.2 m deep and 8-20 m long, aisles of 1.2-3 m between the rows and
+    cross aisles of 2-4 m, an open dock of 8-15 m along one side, pillars on a 10 m grid
+    and 20-60 pallets 0.8-1.2 m square dropped anywhere free."""
+    height, width = int(rng.integers(1000, 2000)), int(rng.integers(1600, 3000))
+    blocked = _walls(height, width)
+    dock = int(rng.integers(160, 300))
+    row = 60
+    while row < height - 60:
+        depth = int(rng.integers(16, 25))
+        col = dock
+        while col < width - 60:
+            length = int(rng.integers(160, 400))
+            blocked[row : row + depth, col : min(col + length, width - 60)] = True
+            col += length + int(rng.integers(40, 80))
+        row += depth + int(rng.integers(24, 60))
+    for pillar_row in range(100, height - 50, 200):
+        for pillar_col in range(100, width - 50, 200):
+            blocked[pillar_row - 5 : pillar_row + 5, pillar_col - 5 : pillar_col + 5] = True
+    free = np.argwhere(~blocked)
+    for _ in range(int(rng.integers(20, 60))):
+        pallet_row, pallet_col = free[int(rng.integers(len(free)))]
+        side = int(rng.integers(16, 25))
+        blocked[pallet_row : pallet_row + side, pallet_col : pallet_col + side] = True
+    return blocked
+
+
 FAMILIES: dict[str, Callable[[np.random.Generator], Blocked]] = {
     "corridor": corridor,
     "rooms": rooms,
     "blobs": blobs,
     "maze": maze,
+    "warehouse": warehouse,
 }
 
 
