@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -126,6 +128,36 @@ def test_composite_curve_threads_a_corridor_with_many_turns(method: str) -> None
     integral *= np.diff(result.s)
     assert np.abs(increments - integral).max() < 0.02 * np.abs(result.curvature).max()
     assert result.s[-1] == pytest.approx(result.cost["length"], rel=1e-3)
+
+
+def _switchbacks(lanes: int = 20, lane: int = 16, run: int = 60) -> GridMap:
+    """``lanes`` lanes of ``lane`` cells (0.05 m) and ``run`` cells long, joined at
+    alternate ends: a route of about 50 m with 38 sharp turns."""
+    wall = 4
+    blocked = np.zeros((lanes * (lane + wall) + wall, run + 2 * wall), dtype=bool)
+    blocked[:wall], blocked[-wall:], blocked[:, :wall], blocked[:, -wall:] = True, True, True, True
+    for k in range(1, lanes):
+        row = k * (lane + wall)
+        blocked[row : row + wall] = True
+        gap = slice(wall, wall + lane) if k % 2 == 0 else slice(run + wall - lane, run + wall)
+        blocked[row : row + wall, gap] = False
+    return GridMap(blocked, 0.05)
+
+
+def test_the_automatic_cap_gives_a_long_winding_route_the_pieces_its_corners_need() -> None:
+    # 64 pieces widen every corner of this route; the halving of the corners that collide
+    # was undone by the widening, and every attempt failed
+    grid = _switchbacks()
+    start, goal = (0.65, 0.6), (2.75, 19.6)
+    settings = replace(PlanSettings(seed=1, method="composite"), inflation_radius=0.22)
+    result = plan(grid, start, goal, settings)
+    assert result.feasible and len(result.attempts) == 1
+    assert result.attempts[0].pieces > 64
+    dense = result.curve.encoding().evaluate(result.control_points, np.linspace(0, 1, 50001), 0)
+    assert point_clearances(grid, dense).min() >= 0.22 - 1e-6  # the robot's disc, densely
+    capped = plan(grid, start, goal, replace(settings, max_pieces=64, max_attempts=2))
+    assert {attempt.pieces for attempt in capped.attempts} == {capped.attempts[0].pieces}
+    assert capped.attempts[0].pieces < result.attempts[0].pieces
 
 
 def test_composite_plan_is_deterministic_per_seed() -> None:

@@ -292,7 +292,14 @@ class CurveOptions(Strict):
     )
     control_points: int = Field(7, ge=3, description="n + 1 control points (paper: 7)")
     waypoints: int = Field(5, ge=1, le=50, description="way points of the cubic-segments method")
-    max_pieces: int = Field(64, ge=1, le=500, description="most pieces of a composite curve")
+    max_pieces: int | None = Field(
+        None,
+        ge=1,
+        le=512,
+        description="most pieces of a composite curve; unset: 64, doubled (to at most 512) "
+        "each time a seed or curve that cap widened collides, so long winding routes get "
+        "the pieces their corners need",
+    )
     samples: int | None = Field(
         None,
         ge=2,

@@ -44,7 +44,8 @@ class PlanSettings:
             quintic pieces) or ``"cubic_segments"`` (the paper's comparison method [26]).
         control_point_count: n + 1 of the single Bezier curve's first attempt (paper: 7).
         waypoints: way points of the cubic-segments method.
-        max_pieces: most quintic pieces of a composite curve.
+        max_pieces: most quintic pieces of a composite curve; None: 64, doubled (to at most
+            512) each time a polygon or curve that cap widened collides.
         swarm_size, iterations: S and kmax (paper: 50 and 100; the single Bezier curve runs 2S
             particles for 40 % of kmax where its peaks are lowered after the swarm, see
             ``refine_iterations``, or S for 80 % where 40 % is under 30 iterations; the
@@ -106,7 +107,7 @@ class PlanSettings:
     method: MethodName = "auto"
     control_point_count: int = 7
     waypoints: int = 5
-    max_pieces: int = 64
+    max_pieces: int | None = None
     swarm_size: int = 50
     iterations: int = 100
     algorithm: str | None = None

@@ -55,7 +55,7 @@ def check_settings(settings: PlanSettings, grid: GridMap) -> None:
             f"between 3 and max_control_points ({settings.max_control_points})",
         ),
         (1 <= settings.waypoints <= 50, "waypoints", "between 1 and 50"),
-        (settings.max_pieces >= 1, "max_pieces", ">= 1"),
+        (settings.max_pieces is None or settings.max_pieces >= 1, "max_pieces", ">= 1"),
         (settings.swarm_size >= 2, "swarm_size", ">= 2"),
         (settings.iterations >= 1, "iterations", ">= 1"),
         (settings.samples is None or settings.samples >= 2, "samples", ">= 2"),

@@ -59,7 +59,7 @@ class AttemptContext:
     waypoints: int
     degree_step: int
     max_control_points: int
-    max_pieces: int
+    max_pieces: int | None
     bounds_margin: float | None
     warm_start: FloatArray | None
     tolerance: float

@@ -4,8 +4,10 @@ winding routes on real maps.
 
 The seed polygon is checked exactly and the corners it collides at are tightened (``h``
 halved) until it is feasible; restarts tighten the corners where the optimised curve
-collided. The swarm moves each control point within its own box; a polish takes out the
-wiggles the swarm left where they cost it nothing.
+collided. Where ``max_pieces`` is unset the cap on the pieces starts at
+``AUTOMATIC_PIECES`` and doubles each time a polygon or curve it widened collides. The
+swarm moves each control point within its own box; a polish takes out the wiggles the swarm
+left where they cost it nothing.
 """
 
 from __future__ import annotations
@@ -36,6 +38,12 @@ __all__ = ["COMPOSITE_SAMPLES_CAP", "CompositeMethod"]
 FloatArray = NDArray[np.float64]
 
 SEED_REPAIRS = 8
+# the automatic cap on the pieces (curve.max_pieces unset): on a long winding route (a 48 m
+# route through a maze, 126 m along warehouse aisles) 64 pieces widened every corner and the
+# halving of the colliding ones was undone by the widening: four attempts failed, or eight
+# seed repairs ran in a cycle
+AUTOMATIC_PIECES = 64
+MAX_AUTOMATIC_PIECES = 512
 COMPOSITE_SAMPLES_CAP = 2048
 SAMPLE_SPACING_CELLS = 2.5
 MERGE_RATIO = 0.1
@@ -50,6 +58,15 @@ CURVATURE_VARIATION = 1.6e6
 # |kappa|, 0.919 TV on 80 pairs); 50 % was faster (0.76x) but those medians stayed <= 1 on
 # only 81 % of resampled draws (BENCHMARKS.md, "The composite swarm shortened")
 REFINED_SWARM_SHARE = 0.7
+
+
+def _wider(encoding: CompositeEncoding, context: AttemptContext) -> int:
+    """The cap on the pieces after ``encoding``'s polygon or curve collided: doubled (to at
+    most ``MAX_AUTOMATIC_PIECES``) where the cap is automatic and widened that polygon, as it
+    was otherwise (a widened corner the tightening halves is widened again)."""
+    if context.max_pieces is not None or not encoding.stretched:
+        return encoding.max_pieces
+    return min(2 * encoding.max_pieces, MAX_AUTOMATIC_PIECES)
 
 
 class CompositeMethod(CurveMethod):
@@ -77,21 +94,24 @@ class CompositeMethod(CurveMethod):
         return settings.search_samples or COMPOSITE_SAMPLES_CAP
 
     def encoding(self, context: AttemptContext, attempt: int, previous: Attempt | None) -> Encoding:
+        cap = AUTOMATIC_PIECES if context.max_pieces is None else context.max_pieces
         if previous is not None and isinstance(previous.encoding, CompositeEncoding):
-            sizes = previous.encoding.sizes
+            sizes, cap = previous.encoding.sizes, previous.encoding.max_pieces
             if not previous.searched.check.feasible:
                 sizes = tighten(previous.encoding, previous.searched.check.violations, context)
+                cap = _wider(previous.encoding, context)
         else:
             sizes = corner_sizes(context)
-        encoding = control_polygon(context, sizes)
+        encoding = control_polygon(context, sizes, cap)
         for _ in range(SEED_REPAIRS):
             check = check_polygon(encoding, encoding.polygon, context)
             if check.feasible:
                 break
             tighter = tighten(encoding, check.violations, context)
-            if np.array_equal(tighter, encoding.sizes):
+            cap = _wider(encoding, context)
+            if np.array_equal(tighter, encoding.sizes) and cap == encoding.max_pieces:
                 break
-            encoding = control_polygon(context, tighter)
+            encoding = control_polygon(context, tighter, cap)
         return encoding
 
     def seeds(

@@ -48,7 +48,8 @@ class CompositeEncoding(CompositeCurve):
     """A composite curve that remembers the route corners its control polygon was graded by.
 
     ``sizes[i]`` is the control-point spacing ``h`` at route vertex ``i`` (ends included);
-    ``anchor[j]`` is the arc length along the route of control point ``j``. With end
+    ``anchor[j]`` is the arc length along the route of control point ``j``; ``max_pieces``
+    the cap it was laid out under and ``stretched`` whether that cap widened its steps. With end
     headings the first (last) leg is turned onto the heading keeping its length before the
     knots are taken from the polygon; ``polygon`` is then the seed that meets the ends.
     """
@@ -61,6 +62,8 @@ class CompositeEncoding(CompositeCurve):
         anchor: FloatArray,
         ends: tuple[EndCondition, EndCondition] = FREE_ENDS,
         floor: float = 0.0,
+        max_pieces: int = 64,
+        stretched: bool = False,
     ) -> None:
         aimed = _aimed(polygon, ends, floor)
         knots = clamped_knots(control_parameters(aimed), COMPOSITE_DEGREE)
@@ -77,6 +80,8 @@ class CompositeEncoding(CompositeCurve):
         self.polygon = self.control_points(self.positions(aimed))
         self.sizes = sizes
         self.anchor = anchor
+        self.max_pieces = max_pieces
+        self.stretched = stretched
 
 
 def _aimed(
@@ -151,8 +156,11 @@ def tighten(
     return sizes
 
 
-def control_polygon(context: AttemptContext, sizes: FloatArray) -> CompositeEncoding:
-    """The control polygon graded by the vertex spacings, capped at ``max_pieces`` pieces.
+def control_polygon(
+    context: AttemptContext, sizes: FloatArray, max_pieces: int
+) -> CompositeEncoding:
+    """The control polygon graded by the vertex spacings, capped at ``max_pieces`` pieces
+    (``stretched`` says whether the cap widened it).
 
     Control points are placed along the route at arc lengths ``s_0 = 0 < s_1 < ... = L``
     with the step at ``s`` equal to ``min_i(h_i + GRADING |s - s_i|)`` (at most
@@ -178,7 +186,7 @@ def control_polygon(context: AttemptContext, sizes: FloatArray) -> CompositeEnco
             if length - target < 0.4 * step:
                 target = length
             stations.append(min(target, length))
-        if len(stations) - 5 <= context.max_pieces or stretch > 64:
+        if len(stations) - 5 <= max_pieces or stretch > 64:
             break
         stretch *= 1.5
     anchor = np.array(stations)
@@ -190,4 +198,6 @@ def control_polygon(context: AttemptContext, sizes: FloatArray) -> CompositeEnco
     half_box = np.repeat(np.clip(room, size, BOX_CELLS * size), 2)
     centre = polygon[1:-1].reshape(-1)
     bounds = np.stack([centre - half_box, centre + half_box], axis=1)
-    return CompositeEncoding(polygon, bounds, sizes, anchor, context.ends, context.floor)
+    return CompositeEncoding(
+        polygon, bounds, sizes, anchor, context.ends, context.floor, max_pieces, stretch > 1.0
+    )
