@@ -3,8 +3,9 @@
 Maps: Nav2's map_server maps shipped as built-in maps (``planner_core/maps/data``: tb3_sandbox
 384 x 384, the planner benchmark fields 100by100_10 and 100by100_15, 2000 x 2000, all 0.05 m
 cells), with ``--synthetic N`` N maps of each family of ``synthetic_maps.py`` (corridors,
-rooms, blobs, mazes, warehouses; 0.05 m cells), and random 16 x 16 maps with 20 % of their
-cells blocked in the paper's units (10-unit cells). Start/goal pairs are drawn as Nav2's
+rooms, blobs, mazes, warehouses; 0.05 m cells; ``--speckle F`` blocks a share F of their
+cells at random, as scan noise), and random 16 x 16 maps with 20 % of their cells blocked in
+the paper's units (10-unit cells). Start/goal pairs are drawn as Nav2's
 planner benchmark draws them (its ``metrics.py``): ``random.seed(33)``, a random cell at
 least 100 cells (10 on the synthetic maps) from the border whose costmap cost is below 210, a
 second one the same way more than 3 m from the first, kept when both lie in one connected
@@ -27,7 +28,7 @@ points, sampled densely and checked against the raw map, read without this proje
 "Truly feasible" means the planner says feasible and the check agrees; a "false claim" is a
 feasible verdict the check rejects.
 
-Run: python bench/real_maps.py [--pairs 20] [--random-maps 50] [--synthetic 0]
+Run: python bench/real_maps.py [--pairs 20] [--random-maps 50] [--synthetic 0] [--speckle 0]
 [--methods auto,bezier,composite]
 """
 
@@ -52,7 +53,7 @@ from synthetic_maps import make_maps
 
 from planner_core import contract
 from planner_core.maps import BUILTIN_MAPS, GridMap, read_map_server_occupancy
-from planner_core.maps.route import grid_path
+from planner_core.maps.route import NoGridPathError, grid_path
 from planner_core.planning import PlanSettings, plan
 
 CHECKER = Path(__file__).resolve().parents[1] / "tools" / "check_path.py"
@@ -134,9 +135,14 @@ def random_maps(count: int, pairs: int, rng: random.Random, folder: Path) -> lis
 
 def shortest_grid_length(grid: GridMap, start: tuple, goal: tuple, radius: float) -> float:
     """Length of the shortest 8-connected cell path on the map inflated by the robot radius,
-    between cell centres (exact A*, not the planner's weighted one)."""
+    between cell centres (exact A*, not the planner's weighted one); on the map inflated at
+    the cells' centres where that has none (as the planner does)."""
     planning = grid.inflate(radius)
-    cells = grid_path(planning, int(planning.cell_of(*start)), int(planning.cell_of(*goal)))
+    try:
+        cells = grid_path(planning, int(planning.cell_of(*start)), int(planning.cell_of(*goal)))
+    except NoGridPathError:
+        planning = grid.inflate_centres(radius)
+        cells = grid_path(planning, int(planning.cell_of(*start)), int(planning.cell_of(*goal)))
     rows, cols = np.divmod(np.asarray(cells), grid.width)
     return float(np.hypot(np.diff(rows), np.diff(cols)).sum() * grid.cell_size)
 
@@ -192,6 +198,9 @@ def main() -> None:
         "--synthetic", type=int, default=0, help="maps per family of bench/synthetic_maps.py"
     )
     parser.add_argument("--synthetic-pairs", type=int, default=5)
+    parser.add_argument(
+        "--speckle", type=float, default=0.0, help="share of the made maps' cells blocked at random"
+    )
     parser.add_argument("--methods", default="auto,bezier,composite")
     parser.add_argument("--radius", type=float, default=0.22)
     parser.add_argument("--seed", type=int, default=1, help="planner seed of every plan")
@@ -206,7 +215,8 @@ def main() -> None:
         grids[yaml] = grid
         drawn = nav2_pairs(grids[yaml], args.pairs, args.radius, rng)
         sets[name] = [Pair(name, yaml, a, b, args.radius) for a, b in drawn]
-    for name, (yaml, grid) in make_maps(folder, args.synthetic).items() if args.synthetic else ():
+    made = make_maps(folder, args.synthetic, speckle=args.speckle) if args.synthetic else {}
+    for name, (yaml, grid) in made.items():
         grids[yaml] = grid
         family = f"synthetic {name.rsplit('_', 1)[0]}"
         drawn = nav2_pairs(grid, args.synthetic_pairs, args.radius, rng, buffer=10)

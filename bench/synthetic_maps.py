@@ -186,14 +186,19 @@ def write_map(blocked: Blocked, folder: Path, name: str) -> Path:
     return yaml
 
 
-def make_maps(folder: Path, count: int, seed: int = 17) -> dict[str, tuple[Path, GridMap]]:
-    """``count`` maps of every family, written to ``folder``: name -> (YAML path, map)."""
+def make_maps(
+    folder: Path, count: int, seed: int = 17, speckle: float = 0.0
+) -> dict[str, tuple[Path, GridMap]]:
+    """``count`` maps of every family, written to ``folder``: name -> (YAML path, map);
+    with ``speckle``, that share of the cells blocked at random too (single-cell scan noise)."""
     rng = np.random.default_rng(seed)
     maps = {}
     for family, build in FAMILIES.items():
         for index in range(count):
             name = f"{family}_{index}"
             blocked = build(rng)
+            if speckle > 0.0:
+                blocked |= rng.random(blocked.shape) < speckle
             yaml = write_map(blocked, folder, name)
             maps[name] = (yaml, GridMap(blocked, CELL))
     return maps

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from planner_core.maps import BUILTIN_MAPS, GridMap, MapError, occupancy_grid_map
+from planner_core.maps.clearance import point_clearances
 
 
 def test_paper_map_cells(paper_map: GridMap) -> None:
@@ -60,6 +61,17 @@ def test_inflation_blocks_cells_within_radius() -> None:
     wider = grid.inflate(1.2).blocked  # two cells away straight: gap 1.0 < 1.2; diagonal gap 1.41
     assert wider.sum() == 9 + 12
     assert not wider[0, 0] and wider[0, 1] and wider[2, 0]
+
+
+@pytest.mark.parametrize("radius", [0.22, 0.5, 1.3])
+def test_inflating_at_the_centres_blocks_the_cells_whose_centre_is_near(radius: float) -> None:
+    rng = np.random.default_rng(4)
+    grid = GridMap(rng.random((30, 40)) < 0.03, 0.1)
+    centres = np.array([grid.cell_center(cell) for cell in range(grid.blocked.size)])
+    near = point_clearances(grid, centres).reshape(grid.blocked.shape) < radius
+    np.testing.assert_array_equal(grid.inflate_centres(radius).blocked, near | grid.blocked)
+    # looser than inflate, which keeps the robot clear anywhere in a free cell
+    assert (grid.inflate_centres(radius).blocked <= grid.inflate(radius).blocked).all()
 
 
 @pytest.mark.parametrize(

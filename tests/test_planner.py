@@ -223,6 +223,21 @@ def test_a_door_narrower_than_the_robot_gives_a_clear_infeasible_result() -> Non
     assert fits.feasible and fits.min_clearance >= 0.05
 
 
+def test_a_door_the_inflated_map_closes_but_the_robot_fits_through_is_planned() -> None:
+    # a 0.5 m door for a robot of radius 0.22: no cell of it is clear of the door posts
+    # anywhere in the cell (the planning grid's inflation closes it), but the robot fits
+    blocked = np.zeros((80, 120), dtype=bool)
+    blocked[:, 58:62] = True
+    blocked[35:45, 58:62] = False
+    grid = GridMap(blocked, 0.05)
+    assert grid.inflate(0.22).blocked[:, 58:62].all()
+    settings = replace(PlanSettings(seed=1), inflation_radius=0.22)
+    result = plan(grid, (1.0, 1.0), (5.0, 3.0), settings)
+    assert result.feasible and "narrower than the robot" not in result.message
+    dense = result.curve.encoding().evaluate(result.control_points, np.linspace(0, 1, 50001), 0)
+    assert point_clearances(grid, dense).min() >= 0.22 - 1e-6
+
+
 def test_no_grid_path_is_a_clear_error() -> None:
     wall = GridMap.from_occupancy([[0, 1, 0], [0, 1, 0], [0, 1, 0]], 1.0)
     with pytest.raises(NoPathError, match="no free 8-connected cell path"):

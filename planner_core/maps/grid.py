@@ -219,16 +219,31 @@ class GridMap:
             raise MapError(f"inflation radius must be >= 0, got {radius}", "inflation_radius")
         if radius == 0:
             return self
-        return self.derived(("inflate", radius), lambda: self._inflated(radius))
+        return self.derived(("inflate", radius), lambda: self._inflated(radius, 1.0))
 
-    def _inflated(self, radius: float) -> GridMap:
+    def inflate_centres(self, radius: float) -> GridMap:
+        """A copy in which every cell whose centre is within ``radius`` units of a blocked
+        cell is blocked: a robot of that radius fits at each free cell's centre, not
+        anywhere in it as with :meth:`inflate`, so a passage up to a cell wider than the robot
+        that :meth:`inflate` closes stays open (the route through it is then only nearly
+        right: the exact verdict decides)."""
+        radius = float(radius)
+        if not math.isfinite(radius) or radius < 0:
+            raise MapError(f"inflation radius must be >= 0, got {radius}", "inflation_radius")
+        if radius == 0:
+            return self
+        return self.derived(("inflate_centres", radius), lambda: self._inflated(radius, 0.5))
+
+    def _inflated(self, radius: float, slack: float) -> GridMap:
+        """Blocked where a blocked square lies within ``radius`` of the cell's square
+        (``slack`` 1) or of its centre (``slack`` 0.5)."""
         reach = math.ceil(radius / self.cell_size)
         grown = self.blocked.copy()
         height, width = self.blocked.shape
         for dy in range(-reach, reach + 1):
             for dx in range(-reach, reach + 1):
-                gap_x = max(abs(dx) - 1, 0) * self.cell_size
-                gap_y = max(abs(dy) - 1, 0) * self.cell_size
+                gap_x = max(abs(dx) - slack, 0) * self.cell_size
+                gap_y = max(abs(dy) - slack, 0) * self.cell_size
                 if (dx == 0 and dy == 0) or math.hypot(gap_x, gap_y) >= radius:
                     continue
                 src = self.blocked[

@@ -185,7 +185,7 @@ def _plan(
                     grid, planning_grid, outcome, settings, context, reports, seed, started, stop
                 )  # type: ignore[arg-type]
             notes.append("the previous curve's remaining part collides: planned afresh")
-    found, narrow = _find_route(grid, planning_grid, start_xy, goal_xy, settings)
+    found, narrow, planning_grid = _find_route(grid, planning_grid, start_xy, goal_xy, settings)
     context = _context(planning_grid, start_xy, goal_xy, found, settings)
     context.notes.extend(notes)
     policy = METHODS[settings.method]
@@ -362,29 +362,38 @@ def _find_route(
     start: FloatArray,
     goal: FloatArray,
     settings: PlanSettings,
-) -> tuple[Route, str | None]:
-    """The route on the planning grid; or, when only passages narrower than the robot join
-    start and goal, the route on the map as given and a note saying so (the plan is then one
-    attempt whose verdict, on the planning grid, is infeasible where the robot does not fit).
+) -> tuple[Route, str | None, GridMap]:
+    """The route on the planning grid, and the grid to plan on. Where the planning grid
+    (conservative by up to a cell) closes every way, the route on the map inflated at the
+    cells' centres (:meth:`~planner_core.maps.grid.GridMap.inflate_centres`), planned on
+    that grid (the verdict stays exact); where that closes them too, only passages narrower
+    than the robot join start and goal: the route on the map as given and a note saying so
+    (the plan is then one attempt whose verdict is infeasible where the robot does not fit).
 
     Raises:
         NoPathError: no route even on the map as given.
     """
     margin = settings.route_margin_for(planning_grid)
     try:
-        return route(planning_grid, start, goal, margin), None
+        return route(planning_grid, start, goal, margin), None, planning_grid
     except NoGridPathError as exc:
         if planning_grid is grid:
             raise NoPathError(str(exc), "goal") from exc
+        looser = grid.inflate_centres(settings.inflation_radius)
+        try:
+            return route(looser, start, goal, margin), None, looser
+        except NoGridPathError:
+            pass
         try:
             found = route(grid, start, goal, margin)
         except NoGridPathError:
             raise NoPathError(str(exc), "goal") from exc
-    return found, (
+    note = (
         f"start and goal are joined only through passages narrower than the robot "
         f"(inflation_radius {settings.inflation_radius:g}): the curve follows the map's "
         "narrowest route and collides where the robot does not fit"
     )
+    return found, note, planning_grid
 
 
 def _relay(
