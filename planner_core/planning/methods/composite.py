@@ -54,8 +54,8 @@ CURVATURE_VARIATION = 1.6e6
 # the swarm chooses the shape, the refinement its last millimetres: on the 2000 x 2000 Nav2
 # maps the swarm's J at its 70th iteration of 100 was within 0.06 % of its last (median of
 # 14 plans), and 70 % of ``iterations`` before the refinement gave the plan in 0.86x the time
-# with the comparator of bench/smoothness.py still finding nothing to take out (0.965 max
-# |kappa|, 0.919 TV on 80 pairs); 50 % was faster (0.76x) but those medians stayed <= 1 on
+# with the comparator of bench/smoothness.py still finding nothing to take out (0.966 max
+# |kappa|, 0.920 TV on 80 pairs); 50 % was faster (0.76x) but those medians stayed <= 1 on
 # only 81 % of resampled draws (BENCHMARKS.md, "The composite swarm shortened")
 REFINED_SWARM_SHARE = 0.7
 
