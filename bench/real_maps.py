@@ -2,14 +2,16 @@
 
 Maps: Nav2's map_server maps shipped as built-in maps (``planner_core/maps/data``: tb3_sandbox
 384 x 384, the planner benchmark fields 100by100_10 and 100by100_15, 2000 x 2000, all 0.05 m
-cells), with ``--synthetic N`` N maps of each family of ``synthetic_maps.py`` (corridors,
-rooms, blobs, mazes, warehouses; 0.05 m cells; ``--speckle F`` blocks a share F of their
-cells at random, as scan noise), and random 16 x 16 maps with 20 % of their cells blocked in
-the paper's units (10-unit cells). Start/goal pairs are drawn as Nav2's
-planner benchmark draws them (its ``metrics.py``): ``random.seed(33)``, a random cell at
-least 100 cells (10 on the synthetic maps) from the border whose costmap cost is below 210, a
-second one the same way more than 3 m from the first, kept when both lie in one connected
-region of the map inflated by the robot radius. The costmap cost is Nav2's inflation law,
+cells; ``--cell-size S`` resamples them, merging or splitting cells), with ``--synthetic N``
+N maps of each family of ``synthetic_maps.py`` (corridors, rooms, blobs, mazes, warehouses;
+0.05 m cells; ``--speckle F`` blocks a share F of their cells at random, as scan noise), and
+random 16 x 16 maps with 20 % of their cells blocked in the paper's units (10-unit cells).
+Start/goal pairs are drawn as Nav2's planner benchmark draws them (its ``metrics.py``):
+``random.seed(33)``, a random cell at least 100 cells (10 on the synthetic maps) from the
+border whose costmap cost is below 210, a second one the same way more than 3 m from the
+first, kept when both lie in one connected region of the map inflated by the robot radius
+(on resampled maps the border kept is 5 m, as 100 cells of 0.05 m). The costmap cost is
+Nav2's inflation law,
 ``252 exp(-3 (d - r))`` at distance ``d`` beyond the robot radius ``r``
 (cost_scaling_factor 3.0, Nav2's default), so cost < 210 means ``d > r + 0.061 m``.
 
@@ -29,7 +31,7 @@ points, sampled densely and checked against the raw map, read without this proje
 feasible verdict the check rejects.
 
 Run: python bench/real_maps.py [--pairs 20] [--random-maps 50] [--synthetic 0] [--speckle 0]
-[--methods auto,bezier,composite]
+[--cell-size 0.05] [--methods auto,bezier,composite]
 """
 
 from __future__ import annotations
@@ -49,7 +51,7 @@ from pathlib import Path
 
 import numpy as np
 from scipy import ndimage
-from synthetic_maps import make_maps
+from synthetic_maps import make_maps, write_map
 
 from planner_core import contract
 from planner_core.maps import BUILTIN_MAPS, GridMap, read_map_server_occupancy
@@ -67,6 +69,23 @@ class Pair:
     start: tuple[float, float]
     goal: tuple[float, float]
     radius: float
+
+
+def resampled(grid: GridMap, cell_size: float, folder: Path, name: str) -> tuple[GridMap, Path]:
+    """``grid`` with cells of ``cell_size`` (a whole multiple or fraction of its own): cells
+    merged ``k`` x ``k`` (blocked where one of them is) or split; and its map_server YAML."""
+    ratio = cell_size / grid.cell_size
+    factor = round(ratio if ratio >= 1 else 1 / ratio)
+    assert math.isclose(factor, ratio if ratio >= 1 else 1 / ratio), "not a whole ratio"
+    blocked = grid.blocked
+    if ratio >= 1:
+        height, width = (blocked.shape[0] // factor) * factor, (blocked.shape[1] // factor) * factor
+        blocks = blocked[:height, :width].reshape(height // factor, factor, width // factor, factor)
+        blocked = blocks.any(axis=(1, 3))
+    else:
+        blocked = np.kron(blocked, np.ones((factor, factor), dtype=bool))
+    yaml = write_map(blocked, folder, name, cell_size, grid.origin)
+    return GridMap(blocked, cell_size, origin=grid.origin), yaml
 
 
 def load(yaml: Path) -> GridMap:
@@ -199,6 +218,9 @@ def main() -> None:
     )
     parser.add_argument("--synthetic-pairs", type=int, default=5)
     parser.add_argument(
+        "--cell-size", type=float, default=None, help="the shipped maps resampled to this cell"
+    )
+    parser.add_argument(
         "--speckle", type=float, default=0.0, help="share of the made maps' cells blocked at random"
     )
     parser.add_argument("--methods", default="auto,bezier,composite")
@@ -212,8 +234,11 @@ def main() -> None:
     grids: dict[Path, GridMap] = {}
     for name in [m for m in args.maps.split(",") if m]:
         grid, yaml = shipped(name)
+        if args.cell_size is not None:
+            grid, yaml = resampled(grid, args.cell_size, folder, name)
         grids[yaml] = grid
-        drawn = nav2_pairs(grids[yaml], args.pairs, args.radius, rng)
+        buffer = round(5.0 / grid.cell_size)  # Nav2's 100 cells of 0.05 m
+        drawn = nav2_pairs(grids[yaml], args.pairs, args.radius, rng, buffer=buffer)
         sets[name] = [Pair(name, yaml, a, b, args.radius) for a, b in drawn]
     made = make_maps(folder, args.synthetic, speckle=args.speckle) if args.synthetic else {}
     for name, (yaml, grid) in made.items():

@@ -173,14 +173,21 @@ FAMILIES: dict[str, Callable[[np.random.Generator], Blocked]] = {
 }
 
 
-def write_map(blocked: Blocked, folder: Path, name: str) -> Path:
+def write_map(
+    blocked: Blocked,
+    folder: Path,
+    name: str,
+    cell: float = CELL,
+    origin: tuple[float, float] = (0.0, 0.0),
+) -> Path:
     """Write ``blocked`` (row 0 at the bottom) as ``name.pgm`` + ``name.yaml``; the YAML path."""
     height, width = blocked.shape
     pixels = np.where(blocked[::-1], 0, 254).astype(np.uint8)
     (folder / f"{name}.pgm").write_bytes(f"P5\n{width} {height}\n255\n".encode() + pixels.tobytes())
     yaml = folder / f"{name}.yaml"
     yaml.write_text(
-        f"image: {name}.pgm\nresolution: {CELL}\norigin: [0.0, 0.0, 0.0]\nnegate: 0\n"
+        f"image: {name}.pgm\nresolution: {cell}\norigin: [{origin[0]}, {origin[1]}, 0.0]\n"
+        "negate: 0\n"
         "occupied_thresh: 0.65\nfree_thresh: 0.196\n"
     )
     return yaml
