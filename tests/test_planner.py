@@ -238,6 +238,24 @@ def test_a_door_the_inflated_map_closes_but_the_robot_fits_through_is_planned() 
     assert point_clearances(grid, dense).min() >= 0.22 - 1e-6
 
 
+def test_a_robot_standing_nearer_a_wall_than_the_inflation_allows_is_planned_from() -> None:
+    # 0.23 m from a wall, a robot of radius 0.22 fits, but its cell is within 0.22 of the
+    # wall's squares: the inflated planning grid blocks it
+    blocked = np.zeros((100, 100), dtype=bool)
+    blocked[:, :40] = True  # x < 2 m
+    grid = GridMap(blocked, 0.05)
+    settings = replace(PlanSettings(seed=1), inflation_radius=0.22)
+    start = (2.23, 2.5)
+    assert not grid.inflate(0.22).points_feasible(np.array([start]))[0]
+    result = plan(grid, start, (4.0, 4.0), settings)
+    assert result.feasible and result.min_clearance >= 0.22
+    back = plan(grid, (4.0, 4.0), start, settings)  # and as a goal
+    assert back.feasible and back.min_clearance >= 0.22
+    with pytest.raises(PlanningError, match=r"start .* from an obstacle") as caught:
+        plan(grid, (2.2, 2.5), (4.0, 4.0), settings)  # 0.2 m: the robot does not fit
+    assert caught.value.field == "start"
+
+
 def test_no_grid_path_is_a_clear_error() -> None:
     wall = GridMap.from_occupancy([[0, 1, 0], [0, 1, 0], [0, 1, 0]], 1.0)
     with pytest.raises(NoPathError, match="no free 8-connected cell path"):

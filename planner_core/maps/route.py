@@ -74,6 +74,9 @@ _WINDOW_PAD = 64
 _WINDOW_SPREAD = 8  # the first window reaches 1/8 of |drow| + |dcol| beyond start and goal
 TOLERANCE_CELLS = 0.25
 NEARBY_CELLS = 4
+# how far a route looks for a free cell from a start or goal its grid blocks (an inflated
+# map is conservative by up to a cell and a half, its square against the disc)
+ENDPOINT_REACH_CELLS = 3
 COARSE = 4
 CORRIDOR = 1
 HIERARCHY_CELLS = 1 << 16
@@ -516,7 +519,7 @@ def _pull_taut(field: RouteField, points: FloatArray, required: FloatArray | Non
 def route(grid: GridMap, start: FloatArray, goal: FloatArray, margin: float) -> Route:
     """A clearance-keeping taut route from ``start`` to ``goal`` on the planning grid ``grid``
     (module docstring)."""
-    cells = grid_path(grid, int(grid.cell_of(*start)), int(grid.cell_of(*goal)), margin, GREEDY)
+    cells = grid_path(grid, _free_cell(grid, start), _free_cell(grid, goal), margin, GREEDY)
     field = route_field(grid, margin)
     centres = _cell_centres(grid, cells)
     centres[0], centres[-1] = start, goal
@@ -533,6 +536,25 @@ def route(grid: GridMap, start: FloatArray, goal: FloatArray, margin: float) -> 
     required = np.minimum(margin, nearby) if margin > 0 else None
     kept = np.asarray(_pull_taut(field, centres, required), dtype=np.int64)
     return Route(cells, centres, centres[kept], clearance, kept, float(margin))
+
+
+def _free_cell(grid: GridMap, point: FloatArray) -> int:
+    """The cell of ``point``; where the grid blocks it (on an inflated map a robot may stand
+    in a cell the inflation blocks, up to a cell too conservative), the free cell within
+    ``ENDPOINT_REACH_CELLS`` whose centre is nearest, if one is."""
+    cell = int(grid.cell_of(*point))
+    row, col = divmod(cell, grid.width)
+    if not grid.blocked[row, col]:
+        return cell
+    reach = ENDPOINT_REACH_CELLS
+    r0, c0 = max(row - reach, 0), max(col - reach, 0)
+    window = grid.blocked[r0 : row + reach + 1, c0 : col + reach + 1]
+    free = np.argwhere(~window) + [r0, c0]
+    if free.size == 0:
+        return cell
+    centres = _cell_centres(grid, (free[:, 0] * grid.width + free[:, 1]).tolist())
+    nearest = free[int(np.argmin(np.hypot(*(centres - point).T)))]
+    return int(nearest[0] * grid.width + nearest[1])
 
 
 def _cell_centres(grid: GridMap, cells: list[int]) -> FloatArray:

@@ -7,6 +7,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from planner_core.maps.clearance import point_clearances
 from planner_core.maps.grid import GridMap
 from planner_core.optimize import ALGORITHMS
 from planner_core.planning.methods import METHODS
@@ -21,7 +22,12 @@ ENDS = ("start", "goal")
 def validate_endpoints(
     grid: GridMap, start: ArrayLike, goal: ArrayLike
 ) -> tuple[FloatArray, FloatArray]:
-    """Start and goal as arrays; PlanningError naming which one is outside, blocked or equal."""
+    """Start and goal as arrays; PlanningError naming which one is outside, blocked or equal.
+
+    On a map inflated by a robot radius a point in a blocked cell is accepted where the
+    robot's disc there keeps the radius from every obstacle of the map as given: the
+    inflation is conservative by up to a cell, and a robot may stand that close to a wall.
+    """
     points = {}
     for name, value in (("start", start), ("goal", goal)):
         point = np.asarray(value, dtype=np.float64).reshape(-1)
@@ -36,9 +42,17 @@ def validate_endpoints(
             )
         if not grid.points_feasible(point[None])[0]:
             cell = int(grid.cell_of(point[0], point[1]))
-            raise PlanningError(
-                f"{name} ({point[0]:g}, {point[1]:g}) is in blocked cell {cell}", name
-            )
+            message = f"{name} ({point[0]:g}, {point[1]:g}) is in blocked cell {cell}"
+            if grid.source is not None:
+                room = float(point_clearances(grid.source, point[None])[0])
+                if room >= grid.radius:
+                    points[name] = point
+                    continue
+                message += (
+                    f": the robot there is {room:.3g} from an obstacle, under the "
+                    f"inflation_radius {grid.radius:g}"
+                )
+            raise PlanningError(message, name)
         points[name] = point
     if np.allclose(points["start"], points["goal"], rtol=0, atol=1e-9):
         raise PlanningError("start and goal are the same point", "goal")
