@@ -214,12 +214,7 @@ class GridMap:
         A free cell becomes blocked when the distance between its square and a blocked square
         is below ``radius`` (so a point robot of that radius anywhere in a free cell is clear).
         """
-        radius = float(radius)
-        if not math.isfinite(radius) or radius < 0:
-            raise MapError(f"inflation radius must be >= 0, got {radius}", "inflation_radius")
-        if radius == 0:
-            return self
-        return self.derived(("inflate", radius), lambda: self._inflated(radius, 1.0))
+        return self._inflation("inflate", radius, 1.0)
 
     def inflate_centres(self, radius: float) -> GridMap:
         """A copy in which every cell whose centre is within ``radius`` units of a blocked
@@ -227,12 +222,16 @@ class GridMap:
         anywhere in it as with :meth:`inflate`, so a passage up to a cell wider than the robot
         that :meth:`inflate` closes stays open (the route through it is then only nearly
         right: the exact verdict decides)."""
+        return self._inflation("inflate_centres", radius, 0.5)
+
+    def _inflation(self, kind: str, radius: float, slack: float) -> GridMap:
+        """The map inflated by ``radius`` with ``slack`` (:meth:`_inflated`), built once."""
         radius = float(radius)
         if not math.isfinite(radius) or radius < 0:
             raise MapError(f"inflation radius must be >= 0, got {radius}", "inflation_radius")
         if radius == 0:
             return self
-        return self.derived(("inflate_centres", radius), lambda: self._inflated(radius, 0.5))
+        return self.derived((kind, radius), lambda: self._inflated(radius, slack))
 
     def _inflated(self, radius: float, slack: float) -> GridMap:
         """Blocked where a blocked square lies within ``radius`` of the cell's square

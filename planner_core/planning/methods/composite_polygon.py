@@ -49,9 +49,9 @@ class CompositeEncoding(CompositeCurve):
 
     ``sizes[i]`` is the control-point spacing ``h`` at route vertex ``i`` (ends included);
     ``anchor[j]`` is the arc length along the route of control point ``j``; ``max_pieces``
-    the cap it was laid out under and ``stretched`` whether that cap widened its steps. With end
-    headings the first (last) leg is turned onto the heading keeping its length before the
-    knots are taken from the polygon; ``polygon`` is then the seed that meets the ends.
+    the cap it was laid out under and ``stretched`` whether that cap widened its steps. With
+    end headings the first (last) leg is turned onto the heading keeping its length before
+    the knots are taken from the polygon; ``polygon`` is then the seed that meets the ends.
     """
 
     def __init__(
@@ -62,8 +62,9 @@ class CompositeEncoding(CompositeCurve):
         anchor: FloatArray,
         ends: tuple[EndCondition, EndCondition] = FREE_ENDS,
         floor: float = 0.0,
-        max_pieces: int = 64,
-        stretched: bool = False,
+        *,
+        max_pieces: int,
+        stretched: bool,
     ) -> None:
         aimed = _aimed(polygon, ends, floor)
         knots = clamped_knots(control_parameters(aimed), COMPOSITE_DEGREE)
@@ -199,5 +200,12 @@ def control_polygon(
     centre = polygon[1:-1].reshape(-1)
     bounds = np.stack([centre - half_box, centre + half_box], axis=1)
     return CompositeEncoding(
-        polygon, bounds, sizes, anchor, context.ends, context.floor, max_pieces, stretch > 1.0
+        polygon,
+        bounds,
+        sizes,
+        anchor,
+        context.ends,
+        context.floor,
+        max_pieces=max_pieces,
+        stretched=stretch > 1.0,
     )
