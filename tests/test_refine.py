@@ -13,6 +13,7 @@ import pytest
 
 from planner_core.geometry.curves import BezierCurve, CompositeCurve, CurveProfile, Encoding
 from planner_core.geometry.ends import EndCondition
+from planner_core.geometry.smoothness import smoothness
 from planner_core.maps.grid import GridMap
 from planner_core.planning import PlanResult, PlanSettings, plan
 from planner_core.planning import refine as refine_module
@@ -271,6 +272,58 @@ def test_the_refinement_does_not_stop_while_the_smoothness_still_falls(
 
     default = refine_module.refine(encoding, positions, grid, RADIUS, iterations=1000)
     assert default.iterations < 1000  # it stops by the tolerance
+    monkeypatch.setattr(refine_module, "FIRST_TOLERANCE", 1e-9)
     monkeypatch.setattr(refine_module, "TOLERANCE", 1e-9)
     converged = refine_module.refine(encoding, positions, grid, RADIUS, iterations=1000)
-    assert smoothness(default) <= 1.05 * smoothness(converged)
+    # (the smoothest curve between free ends is straight: both come to it, to rounding)
+    assert smoothness(default) <= 1.05 * smoothness(converged) + 1e-12
+
+
+def _peak_and_variation(encoding: Encoding, positions: np.ndarray) -> tuple[float, float]:
+    """Max |kappa| and the total variation of kappa of a particle's curve, densely."""
+    profile = encoding.profile(encoding.control_points(positions), 8001)
+    figures = smoothness(profile.s, profile.curvature, profile.curvature_derivative_ds)
+    return figures.max_curvature, figures.curvature_variation
+
+
+def test_a_second_stage_weighed_against_the_first_ones_curve_smooths_it_further(
+    winding: GridMap, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The first stage stops early; the second, with the terms weighed again against its
+    curve (the gauge no longer most of ``E``), lowers the peak curvature and its variation
+    further (here 1.39 to 1.33 1/m and 8.2 to 8.0, in 14 steps in all)."""
+    calls: list[tuple[Encoding, Refinement]] = []
+    real = refine_module.refine
+
+    def recorded(encoding: Encoding, *args: object, **kwargs: object) -> Refinement:
+        result = real(encoding, *args, **kwargs)  # type: ignore[arg-type]
+        calls.append((encoding, result))
+        return result
+
+    monkeypatch.setattr(search_module, "refine", recorded)
+    plan(winding, START, GOAL, SETTINGS)
+    encoding, result = calls[0]
+    assert result.first_stage is not None and result.iterations <= SETTINGS.refine_iterations
+    first_peak, first_variation = _peak_and_variation(encoding, result.first_stage)
+    peak, variation = _peak_and_variation(encoding, result.positions)
+    assert peak < 0.98 * first_peak and variation < 0.98 * first_variation
+
+
+def test_where_the_second_stage_curve_is_not_kept_the_first_stage_curve_is(
+    winding: GridMap, refined: PlanResult, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A second stage whose curve runs through a wall: the plan judges the first stage's
+    curve next (here the real refinement's), not the swarm's."""
+    wall = np.array([3.05, 2.5])  # inside the middle wall
+    real = refine_module.refine
+
+    def second_through_the_wall(
+        encoding: Encoding, positions: np.ndarray, *args: object, **kwargs: object
+    ) -> Refinement:
+        done = real(encoding, positions, *args, **kwargs)  # type: ignore[arg-type]
+        return Refinement(np.tile(wall, positions.size // 2), 1.0, 0.0, 1, done.positions)
+
+    monkeypatch.setattr(search_module, "refine", second_through_the_wall)
+    result = plan(winding, START, GOAL, SETTINGS)
+    assert result.feasible
+    np.testing.assert_array_equal(result.control_points, refined.control_points)

@@ -36,12 +36,22 @@ again, a trial's measure serving the step that takes it.
 
 The step: Levenberg-Marquardt's, cut back (:meth:`SmoothnessEnergy.safe_step`), then the first
 of ``STEP_FRACTIONS`` of it that lowers ``E``; the cut-back bends the step, so a fraction the
-Gauss-Newton model says cannot lower ``E`` is not tried. It stops when the model's decrease is
-below ``TOLERANCE`` of ``E`` less the gauge's share (which does not fall below ``G (L / L_0)^2``
-whatever the shape).
+Gauss-Newton model says cannot lower ``E`` is not tried. A stage stops when the model's
+decrease is below its tolerance of ``E`` less the gauge's share (which does not fall below
+``G (L / L_0)^2`` whatever the shape).
+
+Two stages, within one budget of steps. Weighed against the swarm's curve, the smoothness
+terms fall to a few hundredths of ``S_0`` while the gauge stays near ``G``: by then the gauge
+is most of ``E``, its matrix most of the Gauss-Newton matrix and its damping, and the steps
+stall where a further local smoothing still lowered the median 2000 x 2000 pair's peak
+curvature by 12 % (``bench/smoothness.py``). So the first stage stops at ``FIRST_TOLERANCE``
+and a second one goes on from its curve with ``S_0``, ``kappa_0`` and ``L_0`` measured again
+there (:meth:`SmoothnessEnergy.normalize`; the gauge ``SECOND_GAUGE`` times ``G``), to
+``TOLERANCE``.
 
 The result is a proposal: the planner's exact verdict decides (a refined curve that collides,
-turns back or breaks the curvature limit is not returned).
+turns back or breaks the curvature limit is not returned; the first stage's curve is judged
+where the second's is not kept).
 """
 
 from __future__ import annotations
@@ -72,7 +82,9 @@ FloatArray = NDArray[np.float64]
 # points and lower bounds of their clearance (SmoothnessEnergy._measure)
 _Measured = tuple[FloatArray, NDArray[np.intp], FloatArray, FloatArray, FloatArray]
 
-NODES_PER_PIECE = 6
+# Gauss-Legendre nodes of a piece (with 6 the 80 pairs of bench/smoothness.py gave comparator
+# ratios 0.905 and 0.836 against 0.901 and 0.851, 4 % slower)
+NODES_PER_PIECE = 5
 CLEARANCE_SPACING_CELLS = 2.0
 CLEARANCE_SPACING_SCALE = 0.25
 MARGIN_CELLS = 0.5
@@ -95,17 +107,25 @@ LIMIT = 1.0e3
 MAX_ITERATIONS = 30  # as PlanSettings.refine_iterations
 TOLERANCE = 1e-3
 STEP_FRACTIONS = (1.0, 0.5, 0.25)
+# the first stage stops sooner: the second, weighed against its curve, takes it on
+FIRST_TOLERANCE = 1e-2
+# the gauge's weight in the second stage, against G: with G alone a second stage let an
+# office curve grow 25 % longer (1 / 80 pairs of bench/smoothness.py with a sign change its
+# route does not need before, 6 / 80 then; 1 / 80 with 3)
+SECOND_GAUGE = 3.0
 
 
 @dataclass(frozen=True)
 class Refinement:
-    """What :func:`refine` did: the particle it ends at, the energy before and after, and
-    the steps it took."""
+    """What :func:`refine` did: the particle it ends at, the energy before (weighed as the
+    first stage weighs it) and after (as the last stage does), the steps it took in all, and
+    the particle the first stage ended at (None where it ran out of steps)."""
 
     positions: FloatArray
     initial: float
     final: float
     iterations: int
+    first_stage: FloatArray | None = None
 
 
 class SmoothnessEnergy:
@@ -125,6 +145,7 @@ class SmoothnessEnergy:
         self.obstacles = grid if grid.source is None else grid.source
         self.offset = grid.radius
         self.scale = scale
+        self.cell_size = grid.cell_size
         self.margin = MARGIN_CELLS * grid.cell_size
         self.lookout = LOOKOUT_CELLS * grid.cell_size
         self.limit = curvature_limit
@@ -134,44 +155,55 @@ class SmoothnessEnergy:
         t, weights = gauss_nodes(encoding.breaks, nodes)
         self.curvature_nodes = CurveNodes(encoding, t, weights, 4, group=nodes)
         points = encoding.control_points(positions)
-        derivatives = self.curvature_nodes.at(points)
-        speed = np.hypot(*derivatives[1].T)
-        self.length = max(float(self.curvature_nodes.weights @ speed), grid.cell_size)
+        speed = np.hypot(*self.curvature_nodes.at(points)[1].T)
+        length = max(float(self.curvature_nodes.weights @ speed), grid.cell_size)
         spacing = min(CLEARANCE_SPACING_CELLS * grid.cell_size, CLEARANCE_SPACING_SCALE * scale)
-        t, weights = even_nodes(encoding.breaks, math.ceil(self.length / spacing) + 1)
-        self.clearance_nodes = CurveNodes(encoding, t, weights * self.length, 1)
+        t, weights = even_nodes(encoding.breaks, math.ceil(length / spacing) + 1)
+        self.clearance_nodes = CurveNodes(encoding, t, weights * length, 1)
         # where each clearance node was last measured, and a lower bound of its clearance
         # there
         self.anchors = np.zeros((t.size, 2))
         self.anchor_clearance = np.full(t.size, -math.inf)
         bucket = BUCKET_CELLS * grid.cell_size
         self.nearby = NearbyObstacles(self.obstacles, self.offset + self.lookout, bucket)
-        # the smoothness terms and the barriers are measured against the swarm curve's own
+        self.layout = PositionLayout(encoding, positions, 1e-6 * self.margin)
+        self.gauge_share = 0.0  # the gauge terms' part of the last evaluate's E
+        self.normalize(positions)
+        # the residuals that are not linear: bending, variation, peak (and the limit's)
+        self.curved = [0, 1, 2] if curvature_limit is None else [0, 1, 2, 5]
+
+    def normalize(self, positions: FloatArray, gauge_factor: float = 1.0) -> None:
+        """Weighs the terms against the curve at ``positions`` (``S_0``, ``kappa_0`` and
+        ``L_0`` of the module docstring measured on it), the gauge ``gauge_factor`` times
+        ``G``."""
+        scale, nodes = self.scale, self.curvature_nodes
+        derivatives = nodes.at(self.encoding.control_points(positions))
+        speed = np.hypot(*derivatives[1].T)
+        self.length = max(float(nodes.weights @ speed), self.cell_size)
+        self.gauge = math.sqrt(GAUGE * gauge_factor) / self.length
+        # the smoothness terms and the barriers are measured against the curve's own
         # smoothness (at least FLOOR), so every path, long or short, is scaled alike
         self.norm = 1.0
         kappa = curvature(derivatives[1], derivatives[2])
-        ds = self.curvature_nodes.weights * speed
+        ds = nodes.weights * speed
         squares, fourths = float(ds @ kappa**2), float(ds @ kappa**4)
         # P l / kappa_0^2, with kappa_0^2 = 1 / l^2 for a straight curve
         self.peak_factor = PEAK * scale * (squares / fourths if fourths > 0.0 else scale**2)
         start = self._residuals(np.concatenate([d.T for d in derivatives[1:]]))[:3]
         self.norm = 1.0 / max(float(np.sum(start * start)), FLOOR)
         # the bending, variation, peak and limit residuals' factors at every curvature node
-        root = np.sqrt(self.norm * self.curvature_nodes.weights)
+        root = np.sqrt(self.norm * nodes.weights)
         self.roots = [
             math.sqrt(factor * scale**power) * root
             for factor, power in ((1.0, 1), (VARIATION, 3), (LIMIT, 1))
         ]
         self.roots.insert(2, math.sqrt(self.peak_factor) * root)
         # sqrt(B ds / l) at every clearance node
-        self.barrier_root = np.sqrt(self.norm * BARRIER / self.scale * self.clearance_nodes.weights)
-        self.layout = PositionLayout(encoding, positions, 1e-6 * self.margin)
+        self.barrier_root = np.sqrt(self.norm * BARRIER / scale * self.clearance_nodes.weights)
         # the last trial's particle, control points, derivatives, residuals and measure
         self.trial: tuple[FloatArray, FloatArray, FloatArray, FloatArray, _Measured] | None = None
-        self.gauge_share = 0.0  # the gauge terms' part of the last evaluate's E
         # the gauge's residuals are linear in the control points: their J^T J is constant
-        nodes = self.curvature_nodes
-        gauge = math.sqrt(GAUGE) / self.length * np.sqrt(nodes.weights)
+        gauge = self.gauge * np.sqrt(nodes.weights)
         jacobian = np.zeros((gauge.size, 2, nodes.width, 2))  # (M, x and y, width, x and y)
         jacobian[:, 0, :, 0] = jacobian[:, 1, :, 1] = gauge[:, None] * nodes.basis[:, 1]
         self.gauge_normal = np.zeros((2 * self.count, 2 * self.count))
@@ -181,8 +213,6 @@ class SmoothnessEnergy:
             self.gauge_normal,
             np.zeros(2 * self.count),
         )
-        # the residuals that are not linear: bending, variation, peak (and the limit's)
-        self.curved = [0, 1, 2] if curvature_limit is None else [0, 1, 2, 5]
 
     def evaluate(self, positions: FloatArray) -> tuple[float, FloatArray, FloatArray]:
         """``E = |r|^2`` at ``positions``, and ``J^T J`` and ``J^T r`` of its residuals ``r``
@@ -315,7 +345,7 @@ class SmoothnessEnergy:
         dot12 = x1 * x2 + y1 * y2
         kappa_ds = (cross13 * speed_sq - 3.0 * cross12 * dot12) / (speed_sq * speed_sq * speed_sq)
         root_ds = np.sqrt(self.norm * weights * speed)  # sqrt of each node's share of ds
-        gauge = math.sqrt(GAUGE) / self.length * np.sqrt(weights)
+        gauge = self.gauge * np.sqrt(weights)
         rows = [
             math.sqrt(scale) * root_ds * kappa,
             math.sqrt(VARIATION * scale**3) * root_ds * kappa_ds,
@@ -389,6 +419,7 @@ def refine(
     best, normal, gradient = energy.evaluate(current)
     initial = best
     damping, taken = 1e-2, 0
+    first_stage: FloatArray | None = None
     while taken < iterations and damping < 1e8:
         if deadline is not None and time.perf_counter() > deadline:
             break
@@ -400,10 +431,18 @@ def refine(
         # against E less the gauge's share (on long paths the gauge's floor G (L / L_0)^2
         # came to be most of E, and measured against the whole the refinement stopped while
         # the smoothness terms still fell 2 % a step)
-        if -(gradient @ step + 0.5 * step @ normal @ step) <= TOLERANCE * (
+        tolerance = FIRST_TOLERANCE if first_stage is None else TOLERANCE
+        if -(gradient @ step + 0.5 * step @ normal @ step) <= tolerance * (
             best - energy.gauge_share
         ):
-            break
+            if first_stage is not None:
+                break
+            # the second stage: weighed against the first one's curve
+            first_stage = current
+            energy.normalize(current, SECOND_GAUGE)
+            best, normal, gradient = energy.evaluate(current)
+            damping = 1e-2
+            continue
         safe = energy.safe_step(step)
         # the cut-back bends the step: a fraction of it the model says cannot lower E is
         # not tried
@@ -423,7 +462,7 @@ def refine(
         best, normal, gradient = energy.evaluate(current)
         damping = max(damping / 3.0, 1e-9) if fraction == 1.0 else damping * 2.0
         taken += 1
-    return Refinement(current, initial, best, taken)
+    return Refinement(current, initial, best, taken, first_stage)
 
 
 def _solve(matrix: FloatArray, vector: FloatArray) -> FloatArray:

@@ -164,17 +164,22 @@ def search(
         and settings.refine_iterations > 0
         and searched.acceptable
     ):
-        refined = refine(
+        refinement = refine(
             encoding,
             polished,
             grid,
             settings.route_margin_for(grid),
             settings.curvature_limit,
             iterations=settings.refine_iterations,
-        ).positions
-        verdict = judge(grid, encoding, refined, settings)
-        if verdict.acceptable and keeps_shape(verdict.profile, searched.profile):
-            polished, searched = refined, verdict
+        )
+        # the second stage's curve, else the first's (module docstring of refine)
+        for refined in (refinement.positions, refinement.first_stage):
+            if refined is None:
+                continue
+            verdict = judge(grid, encoding, refined, settings)
+            if verdict.acceptable and keeps_shape(verdict.profile, searched.profile):
+                polished, searched = refined, verdict
+                break
     if (not searched.check.feasible or searched.reversals) and polished is not result.x:
         polished = result.x
         searched = judge(grid, encoding, polished, settings)
