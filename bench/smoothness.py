@@ -39,7 +39,12 @@ medians are to the draw. Finally the README's
 example (tb3_sandbox, start -1.6,-0.55, goal 1.6,0.55, radius 0.22, seed 1) for the refined
 composite and cubic segments.
 
-Run: python bench/smoothness.py [--pairs 8] [--made 2] [--json rows.json] [--figure out.png]
+With ``--synthetic N``, N maps of every family of ``synthetic_maps.py`` (corridors, rooms,
+blobs, mazes, warehouses; pairs at least 10 cells apart, as ``real_maps.py`` draws them there)
+are further map sets; ``--maps`` names the built-in maps to use (``""``: none).
+
+Run: python bench/smoothness.py [--pairs 8] [--made 2] [--maps tb3_sandbox,...] [--synthetic 0]
+[--json rows.json] [--figure out.png]
 """
 
 from __future__ import annotations
@@ -61,6 +66,7 @@ import numpy as np
 from local_smoothing import RawDistance, check_result, smooth_checked
 from real_maps import load, nav2_pairs, shipped
 from scipy import ndimage
+from synthetic_maps import make_maps
 
 from planner_core import contract
 from planner_core.geometry.smoothness import smoothness, turn_signs
@@ -275,7 +281,7 @@ def draw_pairs(args: argparse.Namespace, folder: Path) -> list[tuple]:
     """(set, index, yaml, grid, start, goal, needed sign changes) for every pair."""
     rng = random.Random(33)
     maps: dict[str, list[tuple[Path, GridMap]]] = {}
-    for name in REAL_MAPS:
+    for name in filter(None, args.maps.split(",")):
         grid, yaml = shipped(name)
         maps[name] = [(yaml, grid)]
     made = random.Random(7)
@@ -284,11 +290,17 @@ def draw_pairs(args: argparse.Namespace, folder: Path) -> list[tuple]:
         for index in range(args.made):
             yaml = write_map(build(made), folder, f"{kind}_{index}")
             maps[kind].append((yaml, load(yaml)))
+    for name, (yaml, grid) in make_maps(folder, args.synthetic).items():
+        maps.setdefault(f"synthetic {name.rsplit('_', 1)[0]}", []).append((yaml, grid))
     pairs = []
     for set_name, entries in maps.items():
+        if not entries:  # --made 0
+            continue
         per_map = max(1, args.pairs // len(entries))
+        # the made families' maps are small: pairs at least 10 cells apart, as real_maps.py
+        buffer = 10 if set_name.startswith("synthetic") else 100
         for yaml, grid in entries:
-            for a, b in nav2_pairs(grid, per_map, RADIUS, rng):
+            for a, b in nav2_pairs(grid, per_map, RADIUS, rng, buffer=buffer):
                 index = len(pairs)
                 pairs.append((set_name, index, yaml, grid, a, b, needed_sign_changes(grid, a, b)))
     return pairs
@@ -462,6 +474,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--pairs", type=int, default=8, help="pairs per map set")
     parser.add_argument("--made", type=int, default=2, help="made maps of each kind")
+    parser.add_argument(
+        "--maps", default=",".join(REAL_MAPS), help="the built-in maps (comma-separated)"
+    )
+    parser.add_argument(
+        "--synthetic", type=int, default=0, help="maps per family of synthetic_maps.py"
+    )
     parser.add_argument("--json", default="", help="write every row here")
     parser.add_argument("--figure", default="", help="draw curvature profiles here")
     parser.add_argument(
