@@ -119,7 +119,8 @@ SECOND_GAUGE = 3.0
 class Refinement:
     """What :func:`refine` did: the particle it ends at, the energy before (weighed as the
     first stage weighs it) and after (as the last stage does), the steps it took in all, and
-    the particle the first stage ended at (None where it ran out of steps)."""
+    the particle the first stage ended at (None where the step budget, or a damping that no
+    step got past, ended the first stage)."""
 
     positions: FloatArray
     initial: float
