@@ -110,6 +110,13 @@ def main() -> None:
         print(f"| {length:.1f} | {points} | " + " | ".join(cells) + " |")
     sixty = [i for i in range(count) if 55.0 <= shapes[0][i][0] <= 65.0]
     print(f"\n{count} refinements, {len(sixty)} of 55-65 m; medians of {args.runs} runs")
+    for k, checkout in enumerate(args.checkouts[1:], start=1):
+        apart = sum(abs(shapes[k][i][0] / shapes[0][i][0] - 1.0) > 0.01 for i in range(count))
+        if apart or len(shapes[k]) != len(shapes[0]):
+            print(
+                f"{checkout}: {len(shapes[k])} refinements, {apart} of the first {count} "
+                "start from a curve more than 1 % longer or shorter: not the same inputs"
+            )
     for k, checkout in enumerate(args.checkouts):
         cells = [f"median {statistics.median(medians[k]):.1f} ms"]
         if sixty:
