@@ -27,6 +27,7 @@ __all__ = [
 FloatArray = NDArray[np.float64]
 
 NEAREST_CENTRES = 8
+FAR_LISTS = 4.0
 
 
 def _boundary_tree(grid: GridMap) -> tuple[cKDTree | None, FloatArray]:
@@ -251,6 +252,13 @@ class NearbyObstacles:
             math.ceil((x_max - x_min) / bucket) + 2 * ring,
         )
         self.last = np.array([self.shape[1] - 1, self.shape[0] - 1])  # (column, row)
+        # the blocked cells with a ring of free ones round the map, flat: cell (column, row)
+        # is padded[(column, row) @ strides + inner], the ring at -1 and (width, height)
+        height, width = grid.blocked.shape
+        self.padded = grid.derived("blocked_padded", lambda: np.pad(grid.blocked, 1).reshape(-1))
+        self.beyond = np.array([width, height], dtype=np.float64)
+        self.strides = np.array([1.0, width + 2.0])
+        self.inner = width + 3
         # every square within ``listed`` of a bucket's centre is in its list
         self.listed = reach + bucket * math.sqrt(0.5)
         # bucket b's squares are squares[first[b] : first[b] + counts[b]] (-1: not filled
@@ -279,7 +287,7 @@ class NearbyObstacles:
         place = (xy - self.corner) / self.bucket
         # a point beyond the ring of buckets round the map is beyond the reach: any bucket
         # near it does
-        cell = np.clip(np.floor(place), 0, self.last).astype(np.int64)
+        cell = np.minimum(np.maximum(np.floor(place), 0), self.last).astype(np.int64)
         buckets = cell[:, 1] * self.shape[1] + cell[:, 0]
         missing = self.first[buckets] < 0
         if missing.any():  # and the buckets around them, where the curve may go next
@@ -292,11 +300,9 @@ class NearbyObstacles:
         lower = np.maximum(np.minimum(nearest, unlisted), self.clear[buckets] - offset)
         lower = np.where(np.isinf(distance), np.maximum(lower, self.reach), lower)
         # a point inside a blocked cell (not only a boundary one) is at 0
-        height, width = self.grid.blocked.shape
         spot = np.floor((xy - self.grid.origin) / self.grid.cell_size)
-        col, row = np.clip(spot, -1, [width, height]).astype(np.int64).T
-        blocked = np.flatnonzero((np.minimum(col, row) >= 0) & (col < width) & (row < height))
-        blocked = blocked[self.grid.blocked[row[blocked], col[blocked]]]
+        spot = np.minimum(np.maximum(spot, -1.0), self.beyond)  # off the map: on the ring
+        blocked = np.flatnonzero(self.padded[(spot @ self.strides).astype(np.int64) + self.inner])
         distance[blocked], closest[blocked], lower[blocked] = 0.0, xy[blocked], 0.0
         far = distance >= reach
         distance[far], closest[far] = math.inf, given[far]
@@ -306,8 +312,8 @@ class NearbyObstacles:
         """The buckets not filled yet of the 3 x 3 blocks around ``buckets``."""
         rows, cols = np.divmod(buckets, self.shape[1])
         steps = np.arange(-1, 2)
-        rows = np.clip(rows[:, None, None] + steps[None, :, None], 0, self.shape[0] - 1)
-        cols = np.clip(cols[:, None, None] + steps[None, None, :], 0, self.shape[1] - 1)
+        rows = np.minimum(np.maximum(rows[:, None, None] + steps[None, :, None], 0), self.last[1])
+        cols = np.minimum(np.maximum(cols[:, None, None] + steps[None, None, :], 0), self.last[0])
         block = np.unique(rows * self.shape[1] + cols)
         return block[self.first[block] < 0]
 
@@ -328,7 +334,7 @@ class NearbyObstacles:
         hits = np.flatnonzero(gaps == distance[owners])  # the first square at that distance
         hits = hits[np.concatenate([[True], owners[hits][1:] != owners[hits][:-1]])]
         low = self.squares[index[hits]]
-        closest = np.where(np.isfinite(low), np.clip(xy, low, low + size), xy)
+        closest = np.where(np.isfinite(low), np.minimum(np.maximum(xy, low), low + size), xy)
         return distance, closest
 
     def _fill(self, buckets: NDArray[np.int64]) -> None:
@@ -338,8 +344,11 @@ class NearbyObstacles:
         assert self.tree is not None
         centres = self._centres(buckets)
         half_diagonal = self.grid.cell_size * math.sqrt(0.5)
-        nearest, _ = self.tree.query(centres)  # a square is within half a diagonal of its centre
-        self.clear[buckets] = nearest - half_diagonal
+        # a square is within half a diagonal of its centre; a centre farther than
+        # ``FAR_LISTS`` lists from every one is bounded by that (the query stops sooner)
+        bound = FAR_LISTS * self.listed
+        nearest, _ = self.tree.query(centres, distance_upper_bound=bound)
+        self.clear[buckets] = np.minimum(nearest, bound) - half_diagonal
         self.first[buckets] = 0
         near = np.flatnonzero(nearest - half_diagonal < self.listed)
         if near.size == 0:

@@ -60,8 +60,10 @@ class CurveNodes:
             ],
             axis=1,
         )  # (M, orders, width)
-        # the unknowns (x_0, y_0, x_1, ...) of each node's control points
-        self.unknowns = (2 * first[piece][:, None] + np.arange(2 * self.width)).astype(np.int64)
+        # the unknowns (x_0, y_0, x_1, ...) of each node's control points: their x, then
+        # their y (a Jacobian's columns in that order need no transposing)
+        doubled = 2 * self.columns.astype(np.int64)
+        self.unknowns = np.concatenate([doubled, doubled + 1], axis=1)
         # the same rows as one sparse matrix, derivative by derivative: (orders M, K)
         rows = orders * t.size
         self.matrix = csr_array(
@@ -94,8 +96,8 @@ class CurveNodes:
         which: NDArray[np.intp] | None = None,
     ) -> None:
         """Add ``J^T J`` and ``J^T r`` of residuals ``(M, R)`` with Jacobians ``(M, R, 2 width)``
-        in the unknowns of each node's control points (of the nodes ``which``, default all:
-        then each run's rows are one block)."""
+        in the unknowns of each node's control points (x, then y: ``unknowns``), of the nodes
+        ``which`` (default all: then each run's rows are one block)."""
         if which is None:
             runs = jacobian.shape[0] // self.group
             jacobian = jacobian.reshape(runs, -1, jacobian.shape[2])

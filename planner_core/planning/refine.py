@@ -61,8 +61,9 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 from numpy.typing import NDArray
+from scipy.linalg.lapack import dpotrf as potrf
+from scipy.linalg.lapack import dpotrs as potrs
 
 from planner_core.geometry.bezier import curvature
 from planner_core.geometry.curves import Encoding
@@ -205,8 +206,8 @@ class SmoothnessEnergy:
         self.trial: tuple[FloatArray, FloatArray, FloatArray, FloatArray, _Measured] | None = None
         # the gauge's residuals are linear in the control points: their J^T J is constant
         gauge = self.gauge * np.sqrt(nodes.weights)
-        jacobian = np.zeros((gauge.size, 2, nodes.width, 2))  # (M, x and y, width, x and y)
-        jacobian[:, 0, :, 0] = jacobian[:, 1, :, 1] = gauge[:, None] * nodes.basis[:, 1]
+        jacobian = np.zeros((gauge.size, 2, 2, nodes.width))  # (M, x and y, x and y, width)
+        jacobian[:, 0, 0] = jacobian[:, 1, 1] = gauge[:, None] * nodes.basis[:, 1]
         self.gauge_normal = np.zeros((2 * self.count, 2 * self.count))
         nodes.add(
             jacobian.reshape(gauge.size, 2, -1),
@@ -228,11 +229,10 @@ class SmoothnessEnergy:
             values = self._residuals(np.concatenate([d.T for d in derivatives[1:]]))
             measured = self._measure(points)
         partial = self._partials(derivatives)
-        count, rows = nodes.t.size, partial.shape[0]
-        # d r / d (x_k, y_k): (M, R, 2, 3) @ (M, 1, 3, width) -> (M, R, width, 2)
-        by_node = partial.transpose(1, 0, 2, 3).reshape(count, 2 * rows, 3)
-        local = np.matmul(by_node, nodes.basis[:, 1:]).reshape(count, rows, 2, nodes.width)
-        jacobian = local.transpose(0, 1, 3, 2).reshape(count, rows, -1)
+        count, rows = partial.shape[:2]
+        # d r / d (x_k, y_k): (M, 2 R, 3) @ (M, 3, width) -> (M, R, x and y, width)
+        local = np.matmul(partial.reshape(count, 2 * rows, 3), nodes.basis[:, 1:])
+        jacobian = local.reshape(count, rows, 2 * nodes.width)
         # the gauge's part (r = J p) is constant
         normal = self.gauge_normal.copy()
         gradient = self.gauge_normal @ points.reshape(-1)
@@ -240,7 +240,7 @@ class SmoothnessEnergy:
         barrier, slope = self._clearance(measured)
         near = self.clearance_nodes
         active = np.flatnonzero(barrier)  # the others add nothing
-        outer = slope[active, None, :] * near.basis[active, 0, :, None]  # (A, width, 2)
+        outer = slope[active, :, None] * near.basis[active, 0, None, :]  # (A, 2, width)
         jacobian = outer.reshape(active.size, 1, 2 * near.width)
         near.add(jacobian, barrier[active, None], normal, gradient, active)
         self.layout.update(positions)
@@ -269,12 +269,15 @@ class SmoothnessEnergy:
         the last :meth:`evaluate`), and no control point more than ``REACH`` of its shorter
         leg of the control polygon (a step cannot fold the curve into a cusp); the rest of
         the curve moves in full."""
-        near = self.clearance_nodes
+        near, watched = self.clearance_nodes, self.watched
         change = self.layout.apply(step).reshape(self.count, 2)
-        towards = -np.einsum("mc,mc->m", near.at(change)[0], self.away)
-        room = np.maximum(self.room, 0.0)
+        # only the nodes within the lookout can move too near: the others have room inf
+        moved = np.einsum("nw,nwc->nc", near.basis[watched, 0], change[near.columns[watched]])
+        towards = -np.einsum("nc,nc->n", moved, self.away[watched])
+        room = np.maximum(self.room[watched], 0.0)
         cut = np.flatnonzero(towards > 0.5 * room)  # the nodes that would move too near
         allowed = 0.5 * room[cut] / towards[cut]
+        cut = watched[cut]
         # each control point moves by the least share its nodes and its legs allow, and
         # each unknown of the particle by the least share of the control points it moves
         legs = np.hypot(*np.diff(self.points, axis=0).T)
@@ -287,7 +290,7 @@ class SmoothnessEnergy:
     def _partials(self, derivatives: FloatArray) -> FloatArray:
         """The partial derivatives of the bending, variation, peak and limit residuals
         (:meth:`_residuals`) in the first three derivatives at every curvature node:
-        ``(R', M, 2, 3)`` (x or y, order).
+        ``(M, R', 2, 3)`` (x or y, order).
 
         With ``S = |P'|^2``, ``C = P' x P''``, ``D = P' . P''`` and ``F = P' x P'''`` at a
         node, the residuals are powers of ``S`` times ``C``, ``C^2``, ``F`` and ``C D``
@@ -319,7 +322,8 @@ class SmoothnessEnergy:
         s_, c_ = np.stack(by_s), np.stack(by_c)  # (R', M)
         # dS = (2 x', 2 y', 0, ..), dC = (y'', -x'', -y', x', 0, 0), dD = (x'', y'', x', y', 0, 0),
         # dF = (y''', -x''', 0, 0, -y', x'): x and y of each order
-        partial = np.zeros((s_.shape[0], a.size, 2, 3))
+        by_node = np.zeros((a.size, s_.shape[0], 2, 3))
+        partial = by_node.transpose(1, 0, 2, 3)  # written residual by residual
         partial[:, :, 0, 0] = 2.0 * a * s_ + d * c_
         partial[:, :, 0, 1] = -b * c_
         partial[:, :, 1, 0] = 2.0 * b * s_ - c * c_
@@ -331,7 +335,7 @@ class SmoothnessEnergy:
         partial[1, :, 1, 0] += d * by_d - e * by_f
         partial[1, :, 1, 1] += b * by_d
         partial[1, :, 1, 2] = a * by_f
-        return partial
+        return by_node
 
     def _residuals(self, components: FloatArray) -> FloatArray:
         """Bending, variation, peak, gauge (two) and limit residuals from ``[x', y', x'', y'',
@@ -388,7 +392,7 @@ class SmoothnessEnergy:
         norm = np.maximum(np.hypot(away[:, 0], away[:, 1]), 1e-12)
         room[near[within]] = distance[within] - self.offset
         gradient[near[within]] = away / norm[:, None]
-        self.room, self.away = room, gradient
+        self.room, self.away, self.watched = room, gradient, near[within]
         active = room < self.margin
         slope = np.where(active, -self.barrier_root / self.margin, 0.0)[:, None] * gradient
         return self._barrier(room), slope
@@ -452,7 +456,7 @@ def refine(
         for fraction in STEP_FRACTIONS:
             if fraction * (slope + 0.5 * fraction * curve) >= 0.0:
                 continue
-            trial = np.clip(current + fraction * safe, lower, upper)
+            trial = np.minimum(np.maximum(current + fraction * safe, lower), upper)
             value = energy.energy(trial)
             if value < best:
                 break
@@ -469,8 +473,11 @@ def refine(
 def _solve(matrix: FloatArray, vector: FloatArray) -> FloatArray:
     """``matrix^-1 vector`` for a damped Gauss-Newton matrix: by Cholesky (it is positive
     definite), by LU should rounding make it not quite so."""
-    try:
-        factor = scipy.linalg.cho_factor(matrix, check_finite=False)
-        return np.asarray(scipy.linalg.cho_solve(factor, vector, check_finite=False))
-    except np.linalg.LinAlgError:
-        return np.asarray(np.linalg.solve(matrix, vector), dtype=np.float64)
+    # LAPACK's own routines: scipy.linalg's wrappers cost more than the factorisation of a
+    # refinement's small matrix
+    factor, info = potrf(matrix, lower=False, clean=False)
+    if info == 0:
+        solution, info = potrs(factor, vector, lower=False)
+        if info == 0:
+            return np.asarray(solution, dtype=np.float64)
+    return np.asarray(np.linalg.solve(matrix, vector), dtype=np.float64)
