@@ -32,15 +32,16 @@ def bernstein(degree: int, t: ArrayLike) -> FloatArray:
     if degree < 0:
         raise ValueError(f"degree must be >= 0, got {degree}")
     t = np.asarray(t, dtype=np.float64).reshape(-1)
-    basis = np.zeros((t.size, degree + 1))
-    basis[:, 0] = 1.0
     one_minus_t = 1.0 - t
+    # B[i, m] = (1 - t) B[i, m - 1] + t B[i - 1, m - 1], degree by degree, a row per i
+    basis = np.ones((1, t.size))
     for m in range(1, degree + 1):
-        previous = basis[:, :m].copy()
-        basis[:, m] = t * previous[:, m - 1]
-        basis[:, 1:m] = one_minus_t[:, None] * previous[:, 1:m] + t[:, None] * previous[:, : m - 1]
-        basis[:, 0] = one_minus_t * previous[:, 0]
-    return basis
+        grown = np.empty((m + 1, t.size))
+        np.multiply(one_minus_t, basis, out=grown[:m])
+        grown[m] = 0.0
+        grown[1:] += t * basis
+        basis = grown
+    return np.ascontiguousarray(basis.T)
 
 
 def derivative_control_points(control_points: ArrayLike, order: int = 1) -> FloatArray:

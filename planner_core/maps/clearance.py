@@ -261,11 +261,12 @@ class NearbyObstacles:
         self.inner = width + 3
         # every square within ``listed`` of a bucket's centre is in its list
         self.listed = reach + bucket * math.sqrt(0.5)
-        # bucket b's squares are squares[first[b] : first[b] + counts[b]] (-1: not filled
-        # yet), the last of them a sentinel at infinity (squares[0] for a bucket with no
-        # others); clear[b] bounds its centre's clearance from below
-        self.first = np.full(self.shape[0] * self.shape[1], -1, dtype=np.int64)
-        self.counts = np.ones_like(self.first)
+        # bucket b's squares are squares[first[b] : first[b] + counts[b]] (counts 0: not
+        # filled yet; zeros, so that only the pages of buckets filled are ever touched), the
+        # last of them a sentinel at infinity (squares[0] for a bucket with no others);
+        # clear[b] bounds its centre's clearance from below
+        self.first = np.zeros(self.shape[0] * self.shape[1], dtype=np.int64)
+        self.counts = np.zeros_like(self.first)
         self.clear = np.zeros(self.first.size)
         self.squares = np.full((1, 2), math.inf)
 
@@ -289,7 +290,7 @@ class NearbyObstacles:
         # near it does
         cell = np.minimum(np.maximum(np.floor(place), 0), self.last).astype(np.int64)
         buckets = cell[:, 1] * self.shape[1] + cell[:, 0]
-        missing = self.first[buckets] < 0
+        missing = self.counts[buckets] == 0
         if missing.any():  # and the buckets around them, where the curve may go next
             self._fill(self._around(np.unique(buckets[missing])))
         offset = self.bucket * np.hypot(*(place - cell - 0.5).T)
@@ -315,7 +316,7 @@ class NearbyObstacles:
         rows = np.minimum(np.maximum(rows[:, None, None] + steps[None, :, None], 0), self.last[1])
         cols = np.minimum(np.maximum(cols[:, None, None] + steps[None, None, :], 0), self.last[0])
         block = np.unique(rows * self.shape[1] + cols)
-        return block[self.first[block] < 0]
+        return block[self.counts[block] == 0]
 
     def _centres(self, buckets: NDArray[np.int64]) -> FloatArray:
         """The centres of ``buckets``."""
@@ -349,7 +350,7 @@ class NearbyObstacles:
         bound = FAR_LISTS * self.listed
         nearest, _ = self.tree.query(centres, distance_upper_bound=bound)
         self.clear[buckets] = np.minimum(nearest, bound) - half_diagonal
-        self.first[buckets] = 0
+        self.first[buckets], self.counts[buckets] = 0, 1
         near = np.flatnonzero(nearest - half_diagonal < self.listed)
         if near.size == 0:
             return

@@ -52,10 +52,10 @@ class CurveNodes:
         u = (t - breaks[piece]) / span
         degree = pieces.shape[1] - 1
         self.columns = first[piece][:, None] + np.arange(self.width)  # (M, width)
+        local = local[piece]  # (M, n + 1, width)
         self.basis = np.stack(
             [
-                np.einsum("mi,miw->mw", bezier_basis(degree, u, k), local[piece])
-                / span[:, None] ** k
+                np.einsum("mi,miw->mw", bezier_basis(degree, u, k), local) / span[:, None] ** k
                 for k in range(orders)
             ],
             axis=1,
