@@ -237,12 +237,11 @@ class SmoothnessEnergy:
         normal = self.gauge_normal.copy()
         gradient = self.gauge_normal @ points.reshape(-1)
         nodes.add(jacobian, values[self.curved].T, normal, gradient)
-        barrier, slope = self._clearance(measured)
+        active, barrier, slope = self._clearance(measured)  # the others add nothing
         near = self.clearance_nodes
-        active = np.flatnonzero(barrier)  # the others add nothing
-        outer = slope[active, :, None] * near.basis[active, 0, None, :]  # (A, 2, width)
+        outer = slope[:, :, None] * near.basis[active, 0, None, :]  # (A, 2, width)
         jacobian = outer.reshape(active.size, 1, 2 * near.width)
-        near.add(jacobian, barrier[active, None], normal, gradient, active)
+        near.add(jacobian, barrier[:, None], normal, gradient, active)
         self.layout.update(positions)
         self.points = points
         energy = float(np.sum(values * values) + barrier @ barrier)
@@ -258,9 +257,7 @@ class SmoothnessEnergy:
         measured = self._measure(points)
         self.trial = positions.copy(), points, derivatives, values, measured  # for evaluate
         _, near, distance = measured[:3]
-        room = np.full(self.anchors.shape[0], math.inf)
-        room[near] = distance - self.offset
-        barrier = self._barrier(room)
+        barrier = self._barrier(near, distance - self.offset)
         return float(np.sum(values * values) + barrier @ barrier)
 
     def safe_step(self, step: FloatArray) -> FloatArray:
@@ -273,8 +270,8 @@ class SmoothnessEnergy:
         change = self.layout.apply(step).reshape(self.count, 2)
         # only the nodes within the lookout can move too near: the others have room inf
         moved = np.einsum("nw,nwc->nc", near.basis[watched, 0], change[near.columns[watched]])
-        towards = -np.einsum("nc,nc->n", moved, self.away[watched])
-        room = np.maximum(self.room[watched], 0.0)
+        towards = -np.einsum("nc,nc->n", moved, self.away)
+        room = np.maximum(self.room, 0.0)
         cut = np.flatnonzero(towards > 0.5 * room)  # the nodes that would move too near
         allowed = 0.5 * room[cut] / towards[cut]
         cut = watched[cut]
@@ -377,30 +374,29 @@ class SmoothnessEnergy:
         distance, nearest, lower = self.nearby(position[near], self.offset + self.lookout)
         return position, near, distance, nearest, lower
 
-    def _clearance(self, measured: _Measured) -> tuple[FloatArray, FloatArray]:
-        """``sqrt(B ds / l) (m - d)_+ / m`` at every clearance node and its gradient in the
-        node's position, from the measure of the curve (:meth:`_measure`); keeps each node's
-        clearance (``inf`` beyond the lookout) and direction away from obstacles, and where
-        each node was measured."""
+    def _clearance(self, measured: _Measured) -> tuple[NDArray[np.intp], FloatArray, FloatArray]:
+        """The clearance nodes where the barrier acts, ``sqrt(B ds / l) (m - d) / m`` there
+        and its gradient in the node's position, from the measure of the curve
+        (:meth:`_measure`); keeps the nodes within the lookout (``watched``), their clearance
+        and direction away from obstacles, and where each node was measured."""
         position, near, distance, nearest, lower = measured
         self.anchors[near] = position[near]
         self.anchor_clearance[near] = lower - self.offset
-        room = np.full(position.shape[0], math.inf)
-        gradient = np.zeros_like(position)
         within = np.isfinite(distance)
-        away = (position[near] - nearest)[within]
+        self.watched = near[within]
+        away = position[self.watched] - nearest[within]
         norm = np.maximum(np.hypot(away[:, 0], away[:, 1]), 1e-12)
-        room[near[within]] = distance[within] - self.offset
-        gradient[near[within]] = away / norm[:, None]
-        self.room, self.away, self.watched = room, gradient, near[within]
-        active = room < self.margin
-        slope = np.where(active, -self.barrier_root / self.margin, 0.0)[:, None] * gradient
-        return self._barrier(room), slope
+        self.room, self.away = distance[within] - self.offset, away / norm[:, None]
+        inside = np.flatnonzero(self.room < self.margin)
+        active = self.watched[inside]
+        barrier = self.barrier_root[active] * (self.margin - self.room[inside]) / self.margin
+        slope = (-self.barrier_root[active] / self.margin)[:, None] * self.away[inside]
+        return active, barrier, slope
 
-    def _barrier(self, distance: FloatArray) -> FloatArray:
-        """``sqrt(B ds / l) (m - d)_+ / m`` at every clearance node (``d`` beyond the radius)."""
-        values = self.barrier_root * (self.margin - distance) / self.margin
-        return np.where(distance < self.margin, values, 0.0)
+    def _barrier(self, nodes: NDArray[np.intp], room: FloatArray) -> FloatArray:
+        """``sqrt(B ds / l) (m - d)_+ / m`` at clearance ``nodes`` of clearance ``room``."""
+        inside = room < self.margin
+        return self.barrier_root[nodes[inside]] * (self.margin - room[inside]) / self.margin
 
 
 def refine(
