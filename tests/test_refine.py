@@ -89,7 +89,10 @@ def _residuals(energy: SmoothnessEnergy, positions: np.ndarray) -> np.ndarray:
     derivatives = energy.curvature_nodes.at(points)
     components = np.concatenate([d.T for d in derivatives[1:]])
     geometric = np.asarray(energy._residuals(components)).reshape(-1)
-    return np.concatenate([geometric, energy._clearance(energy._measure(points))[0]])
+    active, barrier, _ = energy._clearance(energy._measure(points))
+    clearance = np.zeros(energy.clearance_nodes.t.size)  # a row per node, 0 where inactive
+    clearance[active] = barrier
+    return np.concatenate([geometric, clearance])
 
 
 def _central(
