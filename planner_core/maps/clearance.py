@@ -251,7 +251,8 @@ class NearbyObstacles:
             math.ceil((y_max - y_min) / bucket) + 2 * ring,
             math.ceil((x_max - x_min) / bucket) + 2 * ring,
         )
-        self.last = np.array([self.shape[1] - 1, self.shape[0] - 1])  # (column, row)
+        self.last = np.array([self.shape[1] - 1.0, self.shape[0] - 1.0])  # (column, row)
+        self.rows = np.array([1.0, self.shape[1]])  # bucket (column, row) is (column, row) @ rows
         # the blocked cells with a ring of free ones round the map, flat: cell (column, row)
         # is padded[(column, row) @ strides + inner], the ring at -1 and (width, height)
         height, width = grid.blocked.shape
@@ -288,8 +289,8 @@ class NearbyObstacles:
         place = (xy - self.corner) / self.bucket
         # a point beyond the ring of buckets round the map is beyond the reach: any bucket
         # near it does
-        cell = np.minimum(np.maximum(np.floor(place), 0), self.last).astype(np.int64)
-        buckets = cell[:, 1] * self.shape[1] + cell[:, 0]
+        cell = np.minimum(np.maximum(np.floor(place), 0.0), self.last)
+        buckets = (cell @ self.rows).astype(np.int64)
         missing = self.counts[buckets] == 0
         if missing.any():  # and the buckets around them, where the curve may go next
             self._fill(self._around(np.unique(buckets[missing])))
@@ -304,7 +305,8 @@ class NearbyObstacles:
         spot = np.floor((xy - self.grid.origin) / self.grid.cell_size)
         spot = np.minimum(np.maximum(spot, -1.0), self.beyond)  # off the map: on the ring
         blocked = np.flatnonzero(self.padded[(spot @ self.strides).astype(np.int64) + self.inner])
-        distance[blocked], closest[blocked], lower[blocked] = 0.0, xy[blocked], 0.0
+        if blocked.size:
+            distance[blocked], closest[blocked], lower[blocked] = 0.0, xy[blocked], 0.0
         far = distance >= reach
         distance[far], closest[far] = math.inf, given[far]
         return distance, closest, lower
@@ -313,8 +315,12 @@ class NearbyObstacles:
         """The buckets not filled yet of the 3 x 3 blocks around ``buckets``."""
         rows, cols = np.divmod(buckets, self.shape[1])
         steps = np.arange(-1, 2)
-        rows = np.minimum(np.maximum(rows[:, None, None] + steps[None, :, None], 0), self.last[1])
-        cols = np.minimum(np.maximum(cols[:, None, None] + steps[None, None, :], 0), self.last[0])
+        rows = np.minimum(
+            np.maximum(rows[:, None, None] + steps[None, :, None], 0), self.shape[0] - 1
+        )
+        cols = np.minimum(
+            np.maximum(cols[:, None, None] + steps[None, None, :], 0), self.shape[1] - 1
+        )
         block = np.unique(rows * self.shape[1] + cols)
         return block[self.counts[block] == 0]
 
@@ -327,13 +333,15 @@ class NearbyObstacles:
         """The nearest of the squares of each point's bucket: its distance and nearest point."""
         counts = self.counts[buckets]
         ends = np.cumsum(counts)
+        starts = ends - counts
         owners = np.repeat(np.arange(xy.shape[0]), counts)
-        index = np.arange(ends[-1]) + np.repeat(self.first[buckets] - (ends - counts), counts)
+        pairs = np.arange(ends[-1])
+        index = pairs + np.repeat(self.first[buckets] - starts, counts)
         size = self.grid.cell_size
         gaps = _square_distance(xy[owners], self.squares[index], size)
-        distance = np.minimum.reduceat(gaps, ends - counts)
-        hits = np.flatnonzero(gaps == distance[owners])  # the first square at that distance
-        hits = hits[np.concatenate([[True], owners[hits][1:] != owners[hits][:-1]])]
+        distance = np.minimum.reduceat(gaps, starts)
+        # the first square at that distance
+        hits = np.minimum.reduceat(np.where(gaps == distance[owners], pairs, pairs.size), starts)
         low = self.squares[index[hits]]
         closest = np.where(np.isfinite(low), np.minimum(np.maximum(xy, low), low + size), xy)
         return distance, closest

@@ -348,17 +348,16 @@ class SmoothnessEnergy:
         kappa_ds = (cross13 * speed_sq - 3.0 * cross12 * dot12) / (speed_sq * speed_sq * speed_sq)
         root_ds = np.sqrt(self.norm * weights * speed)  # sqrt of each node's share of ds
         gauge = self.gauge * np.sqrt(weights)
-        rows = [
-            math.sqrt(scale) * root_ds * kappa,
-            math.sqrt(VARIATION * scale**3) * root_ds * kappa_ds,
-            math.sqrt(self.peak_factor) * root_ds * kappa * kappa,
-            gauge * x1,
-            gauge * y1,
-        ]
+        rows = np.empty((5 if self.limit is None else 6, x1.size))
+        np.multiply(math.sqrt(scale) * root_ds, kappa, out=rows[0])
+        np.multiply(math.sqrt(VARIATION * scale**3) * root_ds, kappa_ds, out=rows[1])
+        np.multiply(math.sqrt(self.peak_factor) * root_ds * kappa, kappa, out=rows[2])
+        np.multiply(gauge, x1, out=rows[3])
+        np.multiply(gauge, y1, out=rows[4])
         if self.limit is not None:
             over = np.where(np.abs(kappa) > self.limit, np.abs(kappa) - self.limit, 0.0)
-            rows.append(math.sqrt(LIMIT * scale) * root_ds * over)
-        return np.stack(rows)
+            np.multiply(math.sqrt(LIMIT * scale) * root_ds, over, out=rows[5])
+        return rows
 
     def _measure(self, points: FloatArray) -> _Measured:
         """The clearance nodes' positions, the nodes that may be within the lookout, and
