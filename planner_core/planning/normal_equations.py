@@ -167,7 +167,8 @@ class PositionLayout:
         least = np.ones(self.size)
         unknowns = self.unknowns
         least[self.free] = np.repeat(share[unknowns.start // 2 : unknowns.stop // 2], 2)
-        np.minimum.at(least, self.scalars[self.movers], share[self.moved])
+        if self.movers.size:
+            np.minimum.at(least, self.scalars[self.movers], share[self.moved])
         return least
 
     def _columns(self, positions: FloatArray, rows: NDArray[np.int64]) -> FloatArray:

@@ -191,7 +191,7 @@ class SmoothnessEnergy:
         squares, fourths = float(ds @ kappa**2), float(ds @ kappa**4)
         # P l / kappa_0^2, with kappa_0^2 = 1 / l^2 for a straight curve
         self.peak_factor = PEAK * scale * (squares / fourths if fourths > 0.0 else scale**2)
-        start = self._residuals(np.concatenate([d.T for d in derivatives[1:]]))[:3]
+        start = self._residuals(_components(derivatives))[:3]
         self.norm = 1.0 / max(float(np.sum(start * start)), FLOOR)
         # the bending, variation, peak and limit residuals' factors at every curvature node
         root = np.sqrt(self.norm * nodes.weights)
@@ -221,12 +221,12 @@ class SmoothnessEnergy:
         (the Gauss-Newton matrix and gradient of ``E / 2``); keeps what :meth:`safe_step`
         needs."""
         nodes = self.curvature_nodes
-        if self.trial is not None and np.array_equal(self.trial[0], positions):
+        if self.trial is not None and (self.trial[0] == positions).all():
             _, points, derivatives, values, measured = self.trial
         else:
             points = self.encoding.control_points(positions)
             derivatives = nodes.at(points)
-            values = self._residuals(np.concatenate([d.T for d in derivatives[1:]]))
+            values = self._residuals(_components(derivatives))
             measured = self._measure(points)
         partial = self._partials(derivatives)
         count, rows = partial.shape[:2]
@@ -253,7 +253,7 @@ class SmoothnessEnergy:
         there."""
         points = self.encoding.control_points(positions)
         derivatives = self.curvature_nodes.at(points)
-        values = self._residuals(np.concatenate([d.T for d in derivatives[1:]]))
+        values = self._residuals(_components(derivatives))
         measured = self._measure(points)
         self.trial = positions.copy(), points, derivatives, values, measured  # for evaluate
         _, near, distance = measured[:3]
@@ -269,7 +269,7 @@ class SmoothnessEnergy:
         near, watched = self.clearance_nodes, self.watched
         change = self.layout.apply(step).reshape(self.count, 2)
         # only the nodes within the lookout can move too near: the others have room inf
-        moved = np.einsum("nw,nwc->nc", near.basis[watched, 0], change[near.columns[watched]])
+        moved = near.at(change)[0][watched]
         towards = -np.einsum("nc,nc->n", moved, self.away)
         room = np.maximum(self.room, 0.0)
         cut = np.flatnonzero(towards > 0.5 * room)  # the nodes that would move too near
@@ -277,11 +277,15 @@ class SmoothnessEnergy:
         cut = watched[cut]
         # each control point moves by the least share its nodes and its legs allow, and
         # each unknown of the particle by the least share of the control points it moves
-        legs = np.hypot(*np.diff(self.points, axis=0).T)
-        shorter = np.minimum(np.concatenate([[np.inf], legs]), np.concatenate([legs, [np.inf]]))
+        leg = self.points[1:] - self.points[:-1]
+        legs = np.hypot(leg[:, 0], leg[:, 1])
+        shorter = np.empty(self.count)  # each control point's shorter leg
+        shorter[0], shorter[-1] = legs[0], legs[-1]
+        np.minimum(legs[:-1], legs[1:], out=shorter[1:-1])
         distance = np.hypot(change[:, 0], change[:, 1])
         share = np.minimum(1.0, REACH * shorter / np.maximum(distance, 1e-300))
-        np.minimum.at(share, near.columns[cut].reshape(-1), np.repeat(allowed, near.width))
+        if cut.size:
+            np.minimum.at(share, near.columns[cut].reshape(-1), np.repeat(allowed, near.width))
         return np.asarray(step * self.layout.least(share), dtype=np.float64)
 
     def _partials(self, derivatives: FloatArray) -> FloatArray:
@@ -294,7 +298,7 @@ class SmoothnessEnergy:
         (Eq. 5 and its derivative in the arc length, times the root of ``ds``), so each
         partial is a combination of those of ``S``, ``C``, ``D`` and ``F``, which are linear
         in the components."""
-        components = np.concatenate([d.T for d in derivatives[1:]])  # x', y', x'', ...
+        components = _components(derivatives)  # x', y', x'', ...
         a, b, c, d, e, f = components
         cross, dot, cross13 = a * d - b * c, a * c + b * d, a * f - b * e
         quarter = (a * a + b * b) ** -0.25  # S^(-1/4)
@@ -316,7 +320,8 @@ class SmoothnessEnergy:
             over = self.roots[3] * above
             by_s.append(-over * (1.25 * np.abs(cross) * q9 + 0.25 * self.limit * q3))
             by_c.append(over * np.sign(cross) * q5)
-        s_, c_ = np.stack(by_s), np.stack(by_c)  # (R', M)
+        s_, c_ = np.empty((len(by_s), a.size)), np.empty((len(by_c), a.size))  # (R', M)
+        s_[:], c_[:] = by_s, by_c
         # dS = (2 x', 2 y', 0, ..), dC = (y'', -x'', -y', x', 0, 0), dD = (x'', y'', x', y', 0, 0),
         # dF = (y''', -x''', 0, 0, -y', x'): x and y of each order
         by_node = np.zeros((a.size, s_.shape[0], 2, 3))
@@ -396,6 +401,12 @@ class SmoothnessEnergy:
         """``sqrt(B ds / l) (m - d)_+ / m`` at clearance ``nodes`` of clearance ``room``."""
         inside = room < self.margin
         return self.barrier_root[nodes[inside]] * (self.margin - room[inside]) / self.margin
+
+
+def _components(derivatives: FloatArray) -> FloatArray:
+    """The rows x', y', x'', y'', x''', y''' of a curve's ``(4, M, 2)`` derivatives at
+    ``M`` nodes."""
+    return derivatives[1:].transpose(0, 2, 1).reshape(6, -1)
 
 
 def refine(
