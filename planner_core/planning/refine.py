@@ -480,10 +480,11 @@ def _solve(matrix: FloatArray, vector: FloatArray) -> FloatArray:
     """``matrix^-1 vector`` for a damped Gauss-Newton matrix: by Cholesky (it is positive
     definite), by LU should rounding make it not quite so."""
     # LAPACK's own routines: scipy.linalg's wrappers cost more than the factorisation of a
-    # refinement's small matrix
-    factor, info = potrf(matrix, lower=False, clean=False)
+    # refinement's small matrix; the (symmetric) matrix's transpose is in LAPACK's order, so
+    # factoring its lower triangle copies nothing
+    factor, info = potrf(matrix.T, lower=True, clean=False)
     if info == 0:
-        solution, info = potrs(factor, vector, lower=False)
+        solution, info = potrs(factor, vector, lower=True)
         if info == 0:
             return np.asarray(solution, dtype=np.float64)
     return np.asarray(np.linalg.solve(matrix, vector), dtype=np.float64)
