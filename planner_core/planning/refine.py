@@ -244,8 +244,9 @@ class SmoothnessEnergy:
         near.add(jacobian, barrier[:, None], normal, gradient, active)
         self.layout.update(positions)
         self.points = points
-        energy = float(np.sum(values * values) + barrier @ barrier)
-        self.gauge_share = float(np.sum(values[3:5] * values[3:5]))
+        squares = values * values
+        energy = float(squares.sum() + barrier @ barrier)
+        self.gauge_share = float(squares[3:5].sum())
         return energy, self.layout.reduce(normal), self.layout.pull(gradient)
 
     def energy(self, positions: FloatArray) -> float:
@@ -258,7 +259,7 @@ class SmoothnessEnergy:
         self.trial = positions.copy(), points, derivatives, values, measured  # for evaluate
         _, near, distance = measured[:3]
         barrier = self._barrier(near, distance - self.offset)
-        return float(np.sum(values * values) + barrier @ barrier)
+        return float((values * values).sum() + barrier @ barrier)
 
     def safe_step(self, step: FloatArray) -> FloatArray:
         """``step`` with the moves of some control points cut back: so that no clearance
@@ -434,9 +435,10 @@ def refine(
     while taken < iterations and damping < 1e8:
         if deadline is not None and time.perf_counter() > deadline:
             break
-        diagonal = np.diag(normal)
+        diagonal = normal.diagonal()
         floor = 1e-12 * max(float(diagonal.max()), 1.0)
-        damped = normal + np.diag(damping * np.maximum(diagonal, floor))
+        damped = normal.copy()
+        damped.flat[:: normal.shape[0] + 1] += damping * np.maximum(diagonal, floor)
         step = -_solve(damped, gradient)
         # the Gauss-Newton model's decrease of E / 2 for the full step: converged when small
         # against E less the gauge's share (on long paths the gauge's floor G (L / L_0)^2
