@@ -308,8 +308,8 @@ class NearbyObstacles:
         if blocked.size:
             distance[blocked], closest[blocked], lower[blocked] = 0.0, xy[blocked], 0.0
         far = distance >= reach
-        distance[far], closest[far] = math.inf, given[far]
-        return distance, closest, lower
+        distance = np.where(far, math.inf, distance)
+        return distance, np.where(far[:, None], given, closest), lower
 
     def _around(self, buckets: NDArray[np.int64]) -> NDArray[np.int64]:
         """The buckets not filled yet of the 3 x 3 blocks around ``buckets``."""

@@ -38,7 +38,8 @@ class CurveNodes:
         # (all of them for a single curve): the basis at a node is its piece's Bernstein
         # basis (Eqs. 3-4) times the piece's matrix over those
         pieces = encoding.piece_matrix()  # (P, n + 1, K)
-        support = np.abs(pieces).max(axis=1) > 1e-14 * float(np.abs(pieces).max())
+        magnitude = np.abs(pieces).max(axis=1)  # (P, K)
+        support = magnitude > 1e-14 * float(magnitude.max())
         first = np.argmax(support, axis=1)
         last = count - 1 - np.argmax(support[:, ::-1], axis=1)
         self.width = int(np.max(last - first)) + 1

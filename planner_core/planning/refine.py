@@ -172,7 +172,7 @@ class SmoothnessEnergy:
         self.gauge_share = 0.0  # the gauge terms' part of the last evaluate's E
         self.normalize(positions)
         # the residuals that are not linear: bending, variation, peak (and the limit's)
-        self.curved = [0, 1, 2] if curvature_limit is None else [0, 1, 2, 5]
+        self.curved = slice(0, 3) if curvature_limit is None else [0, 1, 2, 5]
 
     def normalize(self, positions: FloatArray, gauge_factor: float = 1.0) -> None:
         """Weighs the terms against the curve at ``positions`` (``S_0``, ``kappa_0`` and
