@@ -82,6 +82,10 @@ FloatArray = NDArray[np.float64]
 # the clearance nodes' positions, the nodes measured, their clearance, nearest obstacle
 # points and lower bounds of their clearance (SmoothnessEnergy._measure)
 _Measured = tuple[FloatArray, NDArray[np.intp], FloatArray, FloatArray, FloatArray]
+# S, C, D and F at the curvature nodes (_invariants)
+_Invariants = tuple[FloatArray, FloatArray, FloatArray, FloatArray]
+# a trial's particle, control points, components, invariants, residuals and measure
+_Trial = tuple[FloatArray, FloatArray, FloatArray, _Invariants, FloatArray, _Measured]
 
 # Gauss-Legendre nodes of a piece (with 6 the 80 pairs of bench/smoothness.py gave comparator
 # ratios 0.905 and 0.836 against 0.901 and 0.851, 4 % slower)
@@ -191,7 +195,8 @@ class SmoothnessEnergy:
         squares, fourths = float(ds @ kappa**2), float(ds @ kappa**4)
         # P l / kappa_0^2, with kappa_0^2 = 1 / l^2 for a straight curve
         self.peak_factor = PEAK * scale * (squares / fourths if fourths > 0.0 else scale**2)
-        start = self._residuals(_components(derivatives))[:3]
+        components = _components(derivatives)
+        start = self._residuals(components, _invariants(components))[:3]
         self.norm = 1.0 / max(float(np.sum(start * start)), FLOOR)
         # the bending, variation, peak and limit residuals' factors at every curvature node
         root = np.sqrt(self.norm * nodes.weights)
@@ -202,8 +207,7 @@ class SmoothnessEnergy:
         self.roots.insert(2, math.sqrt(self.peak_factor) * root)
         # sqrt(B ds / l) at every clearance node
         self.barrier_root = np.sqrt(self.norm * BARRIER / scale * self.clearance_nodes.weights)
-        # the last trial's particle, control points, derivatives, residuals and measure
-        self.trial: tuple[FloatArray, FloatArray, FloatArray, FloatArray, _Measured] | None = None
+        self.trial: _Trial | None = None  # the last trial's
         # the gauge's residuals are linear in the control points: their J^T J is constant
         gauge = self.gauge * np.sqrt(nodes.weights)
         jacobian = np.zeros((gauge.size, 2, 2, nodes.width))  # (M, x and y, x and y, width)
@@ -222,13 +226,14 @@ class SmoothnessEnergy:
         needs."""
         nodes = self.curvature_nodes
         if self.trial is not None and (self.trial[0] == positions).all():
-            _, points, derivatives, values, measured = self.trial
+            _, points, components, invariants, values, measured = self.trial
         else:
             points = self.encoding.control_points(positions)
-            derivatives = nodes.at(points)
-            values = self._residuals(_components(derivatives))
+            components = _components(nodes.at(points))
+            invariants = _invariants(components)
+            values = self._residuals(components, invariants)
             measured = self._measure(points)
-        partial = self._partials(derivatives)
+        partial = self._partials(components, invariants)
         count, rows = partial.shape[:2]
         # d r / d (x_k, y_k): (M, 2 R, 3) @ (M, 3, width) -> (M, R, x and y, width)
         local = np.matmul(partial.reshape(count, 2 * rows, 3), nodes.basis[:, 1:])
@@ -253,10 +258,12 @@ class SmoothnessEnergy:
         """``E`` alone; keeps what it computed, for :meth:`evaluate` if the curve moves
         there."""
         points = self.encoding.control_points(positions)
-        derivatives = self.curvature_nodes.at(points)
-        values = self._residuals(_components(derivatives))
+        components = _components(self.curvature_nodes.at(points))
+        invariants = _invariants(components)
+        values = self._residuals(components, invariants)
         measured = self._measure(points)
-        self.trial = positions.copy(), points, derivatives, values, measured  # for evaluate
+        # for evaluate
+        self.trial = positions.copy(), points, components, invariants, values, measured
         _, near, distance = measured[:3]
         barrier = self._barrier(near, distance - self.offset)
         return float((values * values).sum() + barrier @ barrier)
@@ -289,7 +296,7 @@ class SmoothnessEnergy:
             np.minimum.at(share, near.columns[cut].reshape(-1), np.repeat(allowed, near.width))
         return np.asarray(step * self.layout.least(share), dtype=np.float64)
 
-    def _partials(self, derivatives: FloatArray) -> FloatArray:
+    def _partials(self, components: FloatArray, invariants: _Invariants) -> FloatArray:
         """The partial derivatives of the bending, variation, peak and limit residuals
         (:meth:`_residuals`) in the first three derivatives at every curvature node:
         ``(M, R', 2, 3)`` (x or y, order).
@@ -299,10 +306,9 @@ class SmoothnessEnergy:
         (Eq. 5 and its derivative in the arc length, times the root of ``ds``), so each
         partial is a combination of those of ``S``, ``C``, ``D`` and ``F``, which are linear
         in the components."""
-        components = _components(derivatives)  # x', y', x'', ...
-        a, b, c, d, e, f = components
-        cross, dot, cross13 = a * d - b * c, a * c + b * d, a * f - b * e
-        quarter = (a * a + b * b) ** -0.25  # S^(-1/4)
+        a, b, c, d, e, f = components  # x', y', x'', ...
+        speed_sq, cross, dot, cross13 = invariants
+        quarter = speed_sq**-0.25  # S^(-1/4)
         q3 = quarter * quarter * quarter
         q5 = q3 * quarter * quarter
         q7, q9 = q5 * quarter * quarter, q5 * q3 * quarter
@@ -340,17 +346,16 @@ class SmoothnessEnergy:
         partial[1, :, 1, 2] = a * by_f
         return by_node
 
-    def _residuals(self, components: FloatArray) -> FloatArray:
+    def _residuals(
+        self, components: FloatArray, invariants: _Invariants | None = None
+    ) -> FloatArray:
         """Bending, variation, peak, gauge (two) and limit residuals from ``[x', y', x'', y'',
-        x''', y''']``."""
-        x1, y1, x2, y2, x3, y3 = components
+        x''', y''']`` (and their :func:`_invariants`)."""
+        x1, y1 = components[:2]
         weights, scale = self.curvature_nodes.weights, self.scale
-        speed_sq = x1 * x1 + y1 * y1
+        speed_sq, cross12, dot12, cross13 = invariants or _invariants(components)
         speed = np.sqrt(speed_sq)
-        cross12 = x1 * y2 - y1 * x2
         kappa = cross12 / (speed_sq * speed)  # Eq. 5
-        cross13 = x1 * y3 - y1 * x3
-        dot12 = x1 * x2 + y1 * y2
         kappa_ds = (cross13 * speed_sq - 3.0 * cross12 * dot12) / (speed_sq * speed_sq * speed_sq)
         root_ds = np.sqrt(self.norm * weights * speed)  # sqrt of each node's share of ds
         gauge = self.gauge * np.sqrt(weights)
@@ -402,6 +407,13 @@ class SmoothnessEnergy:
         """``sqrt(B ds / l) (m - d)_+ / m`` at clearance ``nodes`` of clearance ``room``."""
         inside = room < self.margin
         return self.barrier_root[nodes[inside]] * (self.margin - room[inside]) / self.margin
+
+
+def _invariants(components: FloatArray) -> _Invariants:
+    """``S = |P'|^2``, ``C = P' x P''``, ``D = P' . P''`` and ``F = P' x P'''`` at the
+    nodes, from their :func:`_components`."""
+    x1, y1, x2, y2, x3, y3 = components
+    return x1 * x1 + y1 * y1, x1 * y2 - y1 * x2, x1 * x2 + y1 * y2, x1 * y3 - y1 * x3
 
 
 def _components(derivatives: FloatArray) -> FloatArray:
