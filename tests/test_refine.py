@@ -142,6 +142,36 @@ def test_the_gauss_newton_matrix_is_jt_j_of_the_residuals(kind: str) -> None:
     assert np.linalg.eigvalsh(normal).min() >= -1e-9 * scale  # positive semi-definite
 
 
+@pytest.mark.parametrize("kind", KINDS)
+def test_a_trial_is_measured_unless_a_bound_of_its_energy_already_reaches_the_bar(
+    kind: str,
+) -> None:
+    """``energy(x, above)`` is ``E(x)`` exactly where ``E(x) < above``; elsewhere a value
+    between ``above`` and ``E(x)`` (a lower bound, so a trial is rejected alike)."""
+    energy, positions = _energy(kind)
+    energy.evaluate(positions)  # the nodes within the lookout, and their nearest obstacles
+    assert energy.watched.size >= 3
+    rng = np.random.default_rng(5)
+    by_barrier = 0
+    for scale in (0.02, 0.05, 0.1, 0.2):
+        for _ in range(5):
+            trial = positions + rng.normal(0.0, scale, positions.shape)
+            exact = energy.energy(trial)
+            components = np.concatenate(
+                [d.T for d in energy.curvature_nodes.at(energy.encoding.control_points(trial))[1:]]
+            )
+            smooth = float(np.sum(energy._residuals(components) ** 2))
+            for above in (0.5 * exact, 0.999 * exact, exact, 1.001 * exact, 2.0 * exact):
+                value = energy.energy(trial, above)
+                if value < above:
+                    assert value == exact
+                else:
+                    assert above <= value <= exact * (1.0 + 1e-12)
+                    # cut short by the barrier's bound (not the other terms alone)
+                    by_barrier += smooth < value < exact
+    assert by_barrier >= 5
+
+
 @pytest.fixture(scope="module")
 def winding() -> GridMap:
     return _winding()

@@ -170,6 +170,8 @@ class SmoothnessEnergy:
         # there
         self.anchors = np.zeros((t.size, 2))
         self.anchor_clearance = np.full(t.size, -math.inf)
+        # the nodes within the lookout at the last evaluate and their nearest obstacle points
+        self.watched, self.closest = np.arange(0), np.zeros((0, 2))
         bucket = BUCKET_CELLS * grid.cell_size
         self.nearby = NearbyObstacles(self.obstacles, self.offset + self.lookout, bucket)
         self.layout = PositionLayout(encoding, positions, 1e-6 * self.margin)
@@ -254,19 +256,30 @@ class SmoothnessEnergy:
         self.gauge_share = float(squares[3:5].sum())
         return energy, self.layout.reduce(normal), self.layout.pull(gradient)
 
-    def energy(self, positions: FloatArray) -> float:
+    def energy(self, positions: FloatArray, above: float = math.inf) -> float:
         """``E`` alone; keeps what it computed, for :meth:`evaluate` if the curve moves
-        there."""
+        there. Where a lower bound of ``E`` already reaches ``above``, that bound: the
+        clearance is not measured for a trial that cannot be taken."""
         points = self.encoding.control_points(positions)
         components = _components(self.curvature_nodes.at(points))
         invariants = _invariants(components)
         values = self._residuals(components, invariants)
-        measured = self._measure(points)
+        smooth = float((values * values).sum())
+        if smooth >= above:
+            return smooth
+        position = self.clearance_nodes.at(points)[0]
+        # no node is farther from the obstacles than from the obstacle point nearest it at the
+        # last evaluate: a lower bound of the barrier, and so of E (past rounding's reach)
+        gap = position[self.watched] - self.closest
+        below = self._barrier(self.watched, np.hypot(gap[:, 0], gap[:, 1]) - self.offset)
+        if smooth + below @ below >= above * (1.0 + 1e-12):
+            return smooth + float(below @ below)
+        measured = self._measure(points, position)
         # for evaluate
         self.trial = positions.copy(), points, components, invariants, values, measured
         _, near, distance = measured[:3]
         barrier = self._barrier(near, distance - self.offset)
-        return float((values * values).sum() + barrier @ barrier)
+        return float(smooth + barrier @ barrier)
 
     def safe_step(self, step: FloatArray) -> FloatArray:
         """``step`` with the moves of some control points cut back: so that no clearance
@@ -370,15 +383,17 @@ class SmoothnessEnergy:
             np.multiply(math.sqrt(LIMIT * scale) * root_ds, over, out=rows[5])
         return rows
 
-    def _measure(self, points: FloatArray) -> _Measured:
+    def _measure(self, points: FloatArray, position: FloatArray | None = None) -> _Measured:
         """The clearance nodes' positions, the nodes that may be within the lookout, and
         their exact clearance within it (``inf`` beyond), nearest obstacle points and a
         lower bound of their clearance.
 
         A lower bound of a node's clearance where it was last measured, less how far it has
         moved since, bounds it from below (the clearance is 1-Lipschitz): only the nodes it
-        does not hold beyond the lookout are measured."""
-        position = self.clearance_nodes.at(points)[0]
+        does not hold beyond the lookout are measured (``position``: the nodes' positions,
+        if known)."""
+        if position is None:
+            position = self.clearance_nodes.at(points)[0]
         moved = np.hypot(*(position - self.anchors).T)
         near = np.flatnonzero(self.anchor_clearance - moved <= self.lookout)
         distance, nearest, lower = self.nearby(position[near], self.offset + self.lookout)
@@ -393,8 +408,8 @@ class SmoothnessEnergy:
         self.anchors[near] = position[near]
         self.anchor_clearance[near] = lower - self.offset
         within = np.isfinite(distance)
-        self.watched = near[within]
-        away = position[self.watched] - nearest[within]
+        self.watched, self.closest = near[within], nearest[within]
+        away = position[self.watched] - self.closest
         norm = np.maximum(np.hypot(away[:, 0], away[:, 1]), 1e-12)
         self.room, self.away = distance[within] - self.offset, away / norm[:, None]
         inside = np.flatnonzero(self.room < self.margin)
@@ -477,7 +492,7 @@ def refine(
             if fraction * (slope + 0.5 * fraction * curve) >= 0.0:
                 continue
             trial = np.minimum(np.maximum(current + fraction * safe, lower), upper)
-            value = energy.energy(trial)
+            value = energy.energy(trial, best)
             if value < best:
                 break
         if value >= best:
