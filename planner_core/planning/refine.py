@@ -176,6 +176,7 @@ class SmoothnessEnergy:
         self.nearby = NearbyObstacles(self.obstacles, self.offset + self.lookout, bucket)
         self.layout = PositionLayout(encoding, positions, 1e-6 * self.margin)
         self.gauge_share = 0.0  # the gauge terms' part of the last evaluate's E
+        self.trial: _Trial | None = None  # the last trial's (SmoothnessEnergy.energy)
         self.normalize(positions)
         # the residuals that are not linear: bending, variation, peak (and the limit's)
         self.curved = slice(0, 3) if curvature_limit is None else [0, 1, 2, 5]
@@ -209,7 +210,14 @@ class SmoothnessEnergy:
         self.roots.insert(2, math.sqrt(self.peak_factor) * root)
         # sqrt(B ds / l) at every clearance node
         self.barrier_root = np.sqrt(self.norm * BARRIER / scale * self.clearance_nodes.weights)
-        self.trial: _Trial | None = None  # the last trial's
+        # the last trial's: where it is at ``positions`` its measure holds, its residuals are
+        # weighed anew
+        if self.trial is not None and (self.trial[0] == positions).all():
+            kept, points, components, invariants, _, measured = self.trial
+            values = self._residuals(components, invariants)
+            self.trial = kept, points, components, invariants, values, measured
+        else:
+            self.trial = None
         # the gauge's residuals are linear in the control points: their J^T J is constant
         gauge = self.gauge * np.sqrt(nodes.weights)
         jacobian = np.zeros((gauge.size, 2, 2, nodes.width))  # (M, x and y, x and y, width)
