@@ -83,12 +83,16 @@ def _energy(kind: str) -> tuple[SmoothnessEnergy, np.ndarray]:
     return energy, positions
 
 
+def _curve_residuals(energy: SmoothnessEnergy, positions: np.ndarray) -> np.ndarray:
+    """The rows of residuals other than the clearance barrier's, at ``positions``."""
+    derivatives = energy.curvature_nodes.at(energy.encoding.control_points(positions))
+    return np.asarray(energy._residuals(np.concatenate([d.T for d in derivatives[1:]])))
+
+
 def _residuals(energy: SmoothnessEnergy, positions: np.ndarray) -> np.ndarray:
     """The residual vector ``r`` of ``E = |r|^2`` (the test checks it sums to ``energy``)."""
+    geometric = _curve_residuals(energy, positions).reshape(-1)
     points = energy.encoding.control_points(positions)
-    derivatives = energy.curvature_nodes.at(points)
-    components = np.concatenate([d.T for d in derivatives[1:]])
-    geometric = np.asarray(energy._residuals(components)).reshape(-1)
     active, barrier, _ = energy._clearance(energy._measure(points))
     clearance = np.zeros(energy.clearance_nodes.t.size)  # a row per node, 0 where inactive
     clearance[active] = barrier
@@ -118,9 +122,7 @@ def test_the_gradient_is_half_the_energys_finite_difference_gradient(kind: str) 
     value, _, gradient = energy.evaluate(positions)
     assert value == pytest.approx(energy.energy(positions), rel=1e-12)
     assert np.count_nonzero(energy.room < energy.margin) >= 3  # the barrier is active
-    points = energy.encoding.control_points(positions)
-    components = np.concatenate([d.T for d in energy.curvature_nodes.at(points)[1:]])
-    assert np.count_nonzero(energy._residuals(components)[5]) >= 1  # so is the limit's row
+    assert np.count_nonzero(_curve_residuals(energy, positions)[5]) >= 1  # the limit's row too
     if kind == "composite_with_start_pose":
         assert energy.encoding.layout.scalar_rows.size == 2  # a and b of the start
     numeric = _central(energy.energy, positions, 1e-6)
@@ -157,10 +159,7 @@ def test_a_trial_is_measured_unless_a_bound_of_its_energy_already_reaches_the_ba
         for _ in range(5):
             trial = positions + rng.normal(0.0, scale, positions.shape)
             exact = energy.energy(trial)
-            components = np.concatenate(
-                [d.T for d in energy.curvature_nodes.at(energy.encoding.control_points(trial))[1:]]
-            )
-            smooth = float(np.sum(energy._residuals(components) ** 2))
+            smooth = float(np.sum(_curve_residuals(energy, trial) ** 2))
             for above in (0.5 * exact, 0.999 * exact, exact, 1.001 * exact, 2.0 * exact):
                 value = energy.energy(trial, above)
                 if value < above:
@@ -280,9 +279,7 @@ def test_the_soft_peak_weighs_as_much_on_a_long_gentle_curve_as_on_a_tight_one(
     polygon = POLYGON * factor
     encoding = CompositeCurve.through(polygon, np.zeros((2 * (len(polygon) - 2), 2)))
     energy = SmoothnessEnergy(encoding, grid, encoding.positions(polygon), RADIUS)
-    points = encoding.control_points(encoding.positions(polygon))
-    derivatives = energy.curvature_nodes.at(points)
-    rows = energy._residuals(np.concatenate([d.T for d in derivatives[1:]]))
+    rows = _curve_residuals(energy, encoding.positions(polygon))
     bending, peak = float(rows[0] @ rows[0]), float(rows[2] @ rows[2])
     assert peak == pytest.approx(refine_module.PEAK * bending, rel=1e-9)
 

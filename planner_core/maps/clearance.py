@@ -256,7 +256,9 @@ class NearbyObstacles:
         # the blocked cells with a ring of free ones round the map, flat: cell (column, row)
         # is padded[(column, row) @ strides + inner], the ring at -1 and (width, height)
         height, width = grid.blocked.shape
-        self.padded = grid.derived("blocked_padded", lambda: np.pad(grid.blocked, 1).reshape(-1))
+        self.padded = grid.derived(
+            "blocked_in_free_ring", lambda: np.pad(grid.blocked, 1).reshape(-1)
+        )
         self.beyond = np.array([width, height], dtype=np.float64)
         self.strides = np.array([1.0, width + 2.0])
         self.inner = width + 3

@@ -279,14 +279,14 @@ class SmoothnessEnergy:
         # no node is farther from the obstacles than from the obstacle point nearest it at the
         # last evaluate: a lower bound of the barrier, and so of E (past rounding's reach)
         gap = position[self.watched] - self.closest
-        below = self._barrier(self.watched, np.hypot(gap[:, 0], gap[:, 1]) - self.offset)
+        _, below = self._barrier(self.watched, np.hypot(gap[:, 0], gap[:, 1]) - self.offset)
         if smooth + below @ below >= above * (1.0 + 1e-12):
             return smooth + float(below @ below)
         measured = self._measure(points, position)
         # for evaluate
         self.trial = positions.copy(), points, components, invariants, values, measured
         _, near, distance = measured[:3]
-        barrier = self._barrier(near, distance - self.offset)
+        _, barrier = self._barrier(near, distance - self.offset)
         return float(smooth + barrier @ barrier)
 
     def safe_step(self, step: FloatArray) -> FloatArray:
@@ -420,16 +420,18 @@ class SmoothnessEnergy:
         away = position[self.watched] - self.closest
         norm = np.maximum(np.hypot(away[:, 0], away[:, 1]), 1e-12)
         self.room, self.away = distance[within] - self.offset, away / norm[:, None]
-        inside = np.flatnonzero(self.room < self.margin)
+        inside, barrier = self._barrier(self.watched, self.room)
         active = self.watched[inside]
-        barrier = self.barrier_root[active] * (self.margin - self.room[inside]) / self.margin
         slope = (-self.barrier_root[active] / self.margin)[:, None] * self.away[inside]
         return active, barrier, slope
 
-    def _barrier(self, nodes: NDArray[np.intp], room: FloatArray) -> FloatArray:
-        """``sqrt(B ds / l) (m - d)_+ / m`` at clearance ``nodes`` of clearance ``room``."""
-        inside = room < self.margin
-        return self.barrier_root[nodes[inside]] * (self.margin - room[inside]) / self.margin
+    def _barrier(
+        self, nodes: NDArray[np.intp], room: FloatArray
+    ) -> tuple[NDArray[np.intp], FloatArray]:
+        """Where among clearance ``nodes`` of clearance ``room`` the barrier acts (places in
+        ``nodes``), and ``sqrt(B ds / l) (m - d) / m`` there."""
+        inside = np.flatnonzero(room < self.margin)
+        return inside, self.barrier_root[nodes[inside]] * (self.margin - room[inside]) / self.margin
 
 
 def _invariants(components: FloatArray) -> _Invariants:
